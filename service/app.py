@@ -1,0 +1,133 @@
+"""The app factory. Engines, the blob store and the broker client are made in the lifespan,
+so importing this module connects to nothing."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.responses import JSONResponse
+from sqlalchemy import text
+
+from service import __version__
+from service.blobs import BlobStore
+from service.db import make_engine, make_session_factory
+from service.errors import install_problem_handlers
+from service.jobs.dispatch import JobDispatcher
+from service.jobs.routes import router as jobs_router
+from service.jobs.service import JobService
+from service.keys.routes import router as keys_router
+from service.scans.routes import router as scans_router
+from service.settings import Settings, get_settings
+
+log = logging.getLogger(__name__)
+
+
+class JobSweeper(threading.Thread):
+    """Republishes jobs no worker is running: unpublished, long queued, or with a dead worker.
+
+    With it, the broker may lose a message (a killed worker, a broker restart) and no job is lost.
+    """
+
+    def __init__(self, app: FastAPI) -> None:
+        super().__init__(daemon=True, name="job-sweeper")
+        self.app = app
+        self.stopped = threading.Event()
+
+    def sweep_once(self) -> int:
+        state = self.app.state
+        with state.session_factory() as session:
+            due = JobService(session, None, state.settings).sweep()
+            session.commit()
+        for job_id, kind in due:
+            state.dispatcher.publish(job_id, kind)
+        if due:
+            log.info("republished %d job(s)", len(due))
+        return len(due)
+
+    def run(self) -> None:
+        while True:
+            try:
+                self.sweep_once()
+            except Exception:
+                log.warning("job sweep failed; will retry", exc_info=True)
+            if self.stopped.wait(self.app.state.settings.job_sweep_seconds):
+                return
+
+
+def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        from workers.celery_app import create_celery
+
+        engine = make_engine(settings.database_url)
+        app.state.settings = settings
+        app.state.engine = engine
+        app.state.session_factory = make_session_factory(engine)
+        app.state.blobs = BlobStore(settings.blob_root)
+        app.state.celery = create_celery(settings)
+        app.state.dispatcher = JobDispatcher(app.state.celery, app.state.session_factory)
+        app.state.sweeper = JobSweeper(app)
+        if sweep_jobs:
+            app.state.sweeper.start()
+        try:
+            yield
+        finally:
+            app.state.sweeper.stopped.set()
+            app.state.celery.close()
+            engine.dispose()
+
+    app = FastAPI(
+        title="Heritage 3D repository",
+        version=__version__,
+        summary="Scans of architectural ornament: upload, describe, analyse, fabricate.",
+        lifespan=lifespan,
+    )
+    install_problem_handlers(app)
+    app.include_router(scans_router)
+    app.include_router(jobs_router)
+    app.include_router(keys_router)
+
+    @app.get("/health", tags=["health"])
+    def health() -> JSONResponse:
+        """Liveness and readiness: the database answers and the blob store is writable."""
+        checks: dict[str, str] = {}
+        try:
+            with app.state.engine.connect() as conn:
+                conn.execute(text("SELECT 1"))
+            checks["database"] = "ok"
+        except Exception as exc:
+            checks["database"] = f"error: {type(exc).__name__}"
+        checks["blob_store"] = "ok" if app.state.blobs.staging_dir.is_dir() else "missing"
+        healthy = all(v == "ok" for v in checks.values())
+        return JSONResponse({"status": "ok" if healthy else "degraded", "checks": checks,
+                             "version": __version__}, status_code=200 if healthy else 503)
+
+    _add_problem_schema(app)
+    return app
+
+
+def _add_problem_schema(app: FastAPI) -> None:
+    original = app.openapi
+
+    def openapi() -> dict[str, object]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = original()
+        schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = {
+            "type": "object",
+            "description": "RFC 9457 problem details",
+            "properties": {"type": {"type": "string"}, "title": {"type": "string"},
+                           "status": {"type": "integer"}, "detail": {"type": "string"},
+                           "instance": {"type": "string"}},
+            "required": ["type", "title", "status", "detail"],
+        }
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -1,0 +1,112 @@
+"""Content-addressed blob store on a local (or shared network) directory.
+
+A blob's name is the SHA-256 of its bytes, so identical uploads share one file and a
+reader can verify what it got. Writes go to a staging file first and are moved into
+place atomically: a crash leaves at most a stray staging file, never a partial blob.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import BinaryIO
+
+CHUNK_BYTES = 1024 * 1024
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
+
+
+class StagedBlob:
+    """Bytes being written and hashed; ``commit`` moves them into the store."""
+
+    def __init__(self, store: BlobStore) -> None:
+        self._store = store
+        fd, name = tempfile.mkstemp(dir=store.staging_dir, prefix="upload-")
+        self.path = Path(name)
+        self._file: BinaryIO = os.fdopen(fd, "wb")
+        self._hash = hashlib.sha256()
+        self.size = 0
+
+    def write(self, chunk: bytes | memoryview) -> None:
+        self._file.write(chunk)
+        self._hash.update(chunk)
+        self.size += len(chunk)
+
+    def head(self, length: int) -> bytes:
+        self._file.flush()
+        with open(self.path, "rb") as f:
+            return f.read(length)
+
+    @property
+    def sha256(self) -> str:
+        return self._hash.hexdigest()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+    def commit(self) -> bool:
+        """Move into the store. Returns False when the blob was already there."""
+        self.close()
+        return self._store._adopt(self.path, self.sha256)
+
+    def discard(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+        self.path.unlink(missing_ok=True)
+
+
+class BlobStore:
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.staging_dir = self.root / "staging"
+        self.staging_dir.mkdir(parents=True, exist_ok=True)
+
+    def path(self, sha256: str) -> Path:
+        if not _SHA256.match(sha256):
+            raise ValueError(f"not a SHA-256 hex digest: {sha256!r}")
+        return self.root / "sha256" / sha256[:2] / sha256[2:4] / sha256
+
+    def exists(self, sha256: str) -> bool:
+        return self.path(sha256).is_file()
+
+    def stage(self) -> StagedBlob:
+        return StagedBlob(self)
+
+    def put_bytes(self, data: bytes) -> str:
+        staged = self.stage()
+        try:
+            staged.write(data)
+            staged.commit()
+        except BaseException:
+            staged.discard()
+            raise
+        return staged.sha256
+
+    def put_file(self, source: Path) -> str:
+        staged = self.stage()
+        try:
+            with open(source, "rb") as f:
+                while chunk := f.read(CHUNK_BYTES):
+                    staged.write(chunk)
+            staged.commit()
+        except BaseException:
+            staged.discard()
+            raise
+        return staged.sha256
+
+    def delete(self, sha256: str) -> None:
+        self.path(sha256).unlink(missing_ok=True)
+
+    def _adopt(self, staged_path: Path, sha256: str) -> bool:
+        final = self.path(sha256)
+        if final.exists():
+            staged_path.unlink(missing_ok=True)
+            return False
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staged_path, final)
+        return True

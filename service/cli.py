@@ -1,0 +1,166 @@
+"""``heritage``: run the service, run workers, migrate the database, manage API keys."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Sequence
+
+from service.settings import get_settings
+
+log = logging.getLogger("heritage")
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from service.app import create_app
+    from service.migrate import upgrade
+
+    settings = get_settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    if args.migrate or settings.database_url.startswith("sqlite"):
+        upgrade(settings.database_url)
+    worker = _start_embedded_worker(args) if settings.embedded_worker else None
+    try:
+        uvicorn.run(create_app(settings), host=args.host, port=args.port,
+                    log_level=args.log_level.lower(), timeout_graceful_shutdown=10)
+    finally:
+        if worker is not None:
+            _stop(worker)
+    return 0
+
+
+def _start_embedded_worker(args: argparse.Namespace) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "service.cli", "worker", "--log-level", args.log_level]
+    for module in args.include or ():
+        command += ["--include", module]
+    env = {**os.environ, "HERITAGE_PARENT_PID": str(os.getpid())}
+    log.info("starting the embedded worker: %s", " ".join(command))
+    return subprocess.Popen(command, env=env)
+
+
+def _stop(process: subprocess.Popen[bytes], grace_seconds: float = 30.0) -> None:
+    """Warm shutdown first (the running task may finish), then kill; an unfinished job is
+    picked up again after the next start, because its heartbeat stops."""
+    if process.poll() is not None:
+        return
+    process.send_signal(signal.SIGTERM)
+    try:
+        process.wait(grace_seconds)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
+def _worker(args: argparse.Namespace) -> int:
+    from service.jobs.kinds import QUEUES
+    from workers.celery_app import app
+
+    settings = get_settings()
+    argv = [
+        "worker", f"--loglevel={args.log_level}", f"--concurrency={args.concurrency or settings.worker_concurrency}",
+        f"--queues={args.queues or ','.join(QUEUES)}", "--pool=prefork",
+        "--without-mingle", "--without-gossip", f"--hostname=heritage-{os.getpid()}@%h",
+    ]
+    for module in args.include or ():
+        argv.append(f"--include={module}")
+    app.worker_main(argv)
+    return 0
+
+
+def _migrate(args: argparse.Namespace) -> int:
+    from service.migrate import upgrade
+
+    upgrade(get_settings().database_url, args.revision)
+    print(f"database at {args.revision}")
+    return 0
+
+
+def _keys(args: argparse.Namespace) -> int:
+    from service.db import make_engine, make_session_factory
+    from service.errors import AppError
+    from service.keys.service import KeyService
+
+    from service.migrate import upgrade
+
+    settings = get_settings()
+    if settings.database_url.startswith("sqlite"):
+        upgrade(settings.database_url)  # the embedded database may not exist yet
+    sessions = make_session_factory(make_engine(settings.database_url))
+    with sessions() as session:
+        service = KeyService(session)
+        try:
+            if args.keys_command == "create":
+                issued = service.issue(args.role, args.name)
+                session.commit()
+                print(issued.secret)
+                print(f"created {issued.key.role} key {issued.key.id} (shown once)", file=sys.stderr)
+            elif args.keys_command == "list":
+                for key in service.list():
+                    state = "revoked" if key.revoked_at else "active"
+                    print(f"{key.id}  hk_{key.prefix}_…  {key.role:<10} {state:<8} {key.name}")
+            else:
+                key = service.revoke(args.key_id)
+                session.commit()
+                print(f"revoked {key.id}")
+        except AppError as exc:
+            print(f"error: {exc.detail}", file=sys.stderr)
+            return 2
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="heritage", description=__doc__)
+    parser.add_argument("--log-level", default="INFO",
+                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    serve = sub.add_parser("serve", help="run the API (and, embedded, its worker)")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--migrate", action="store_true",
+                       help="migrate a PostgreSQL database first (SQLite always is)")
+    serve.add_argument("--include", action="append", help=argparse.SUPPRESS)
+    serve.set_defaults(handler=_serve)
+
+    worker = sub.add_parser("worker", help="run a Celery worker against HERITAGE_BROKER_URL")
+    worker.add_argument("--concurrency", type=int, default=0)
+    worker.add_argument("--queues", default="", help="comma-separated; default: all")
+    worker.add_argument("--include", action="append", help="extra task modules to load")
+    worker.set_defaults(handler=_worker)
+
+    migrate = sub.add_parser("migrate", help="apply database migrations")
+    migrate.add_argument("revision", nargs="?", default="head")
+    migrate.set_defaults(handler=_migrate)
+
+    keys = sub.add_parser("keys", help="manage API keys")
+    keys_sub = keys.add_subparsers(dest="keys_command", required=True)
+    create = keys_sub.add_parser("create", help="print a new key")
+    create.add_argument("--role", required=True,
+                        choices=["curator", "researcher", "fabricator", "admin"])
+    create.add_argument("--name", default="")
+    keys_sub.add_parser("list")
+    revoke = keys_sub.add_parser("revoke")
+    revoke.add_argument("key_id")
+    keys.set_defaults(handler=_keys)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    # Worker log level follows --log-level; put it before the sub-command or after it.
+    raw = list(sys.argv[1:] if argv is None else argv)
+    if "--log-level" in raw[1:] and raw[0] != "--log-level":
+        i = raw.index("--log-level")
+        raw = raw[i:i + 2] + raw[:i] + raw[i + 2:]
+    args = build_parser().parse_args(raw)
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return int(args.handler(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

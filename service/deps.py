@@ -1,0 +1,76 @@
+"""FastAPI dependencies as ``Annotated`` aliases: sessions, settings, the caller's key, role guards."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy.orm import Session
+
+from service.blobs import BlobStore
+from service.errors import Forbidden, Unauthorized
+from service.jobs.dispatch import JobDispatcher
+from service.keys.models import ApiKey
+from service.keys.permissions import Permission, role_allows
+from service.keys.service import KeyService
+from service.settings import Settings
+
+
+def _settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def _blobs(request: Request) -> BlobStore:
+    return request.app.state.blobs
+
+
+def _dispatcher(request: Request) -> JobDispatcher:
+    return request.app.state.dispatcher
+
+
+def _session(request: Request) -> Iterator[Session]:
+    # Routes commit explicitly before they answer; anything left is rolled back here.
+    session: Session = request.app.state.session_factory()
+    try:
+        yield session
+    finally:
+        session.rollback()
+        session.close()
+
+
+SettingsDep = Annotated[Settings, Depends(_settings)]
+BlobsDep = Annotated[BlobStore, Depends(_blobs)]
+DispatcherDep = Annotated[JobDispatcher, Depends(_dispatcher)]
+SessionDep = Annotated[Session, Depends(_session)]
+
+
+def _current_key(request: Request, session: SessionDep) -> ApiKey | None:
+    header = request.headers.get("authorization")
+    if header is None:
+        return None
+    scheme, _, secret = header.partition(" ")
+    if scheme.lower() != "bearer" or not secret.strip():
+        raise Unauthorized("send the API key as 'Authorization: Bearer <key>'")
+    return KeyService(session).authenticate(secret.strip())
+
+
+OptionalKey = Annotated[ApiKey | None, Depends(_current_key)]
+
+
+def require(permission: Permission) -> Callable[[ApiKey | None], ApiKey]:
+    def guard(key: OptionalKey) -> ApiKey:
+        if key is None:
+            raise Unauthorized(f"this action needs an API key allowed to {permission.value}")
+        if not role_allows(key.role, permission):
+            raise Forbidden(f"a {key.role} key may not {permission.value.replace('_', ' ')}")
+        return key
+
+    guard.required_permission = permission  # type: ignore[attr-defined]  # read by the role matrix test
+    return guard
+
+
+CuratorKey = Annotated[ApiKey, Depends(require(Permission.write_collection))]
+AnalystKey = Annotated[ApiKey, Depends(require(Permission.analyse))]
+FabricatorKey = Annotated[ApiKey, Depends(require(Permission.fabricate))]
+AdminKey = Annotated[ApiKey, Depends(require(Permission.manage_keys))]

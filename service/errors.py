@@ -1,0 +1,134 @@
+"""A small exception hierarchy, mapped once to RFC 9457 ``application/problem+json``."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+PROBLEM_BASE = "https://heritage-repository.example/problems/"
+log = logging.getLogger(__name__)
+
+
+class AppError(Exception):
+    """An error a client can act on. Subclasses fix the status and the problem type."""
+
+    status = 400
+    type_slug = "bad-request"
+    title = "Bad request"
+
+    def __init__(self, detail: str, **extensions: Any) -> None:
+        super().__init__(detail)
+        self.detail = detail
+        self.extensions = extensions
+        self.headers: dict[str, str] = {}
+
+
+class Invalid(AppError):
+    status, type_slug, title = 422, "invalid-input", "The input is not valid"
+
+
+class InvalidMesh(Invalid):
+    type_slug, title = "invalid-mesh", "The file is not a usable mesh"
+
+
+class UnsupportedMediaType(AppError):
+    status, type_slug, title = 415, "unsupported-format", "Unsupported file format"
+
+
+class PayloadTooLarge(AppError):
+    status, type_slug, title = 413, "payload-too-large", "The upload is too large"
+
+
+class NotFound(AppError):
+    status, type_slug, title = 404, "not-found", "Not found"
+
+
+class Conflict(AppError):
+    status, type_slug, title = 409, "conflict", "Conflict"
+
+
+class Unauthorized(AppError):
+    status, type_slug, title = 401, "unauthorized", "Authentication required"
+
+    def __init__(self, detail: str, **extensions: Any) -> None:
+        super().__init__(detail, **extensions)
+        self.headers["WWW-Authenticate"] = 'Bearer realm="heritage"'
+
+
+class Forbidden(AppError):
+    status, type_slug, title = 403, "forbidden", "Not allowed for this key"
+
+
+class ServiceUnavailable(AppError):
+    status, type_slug, title = 503, "unavailable", "A backing service is unavailable"
+
+
+def problem(
+    status: int, title: str, detail: str, *, type_slug: str, instance: str | None = None, **ext: Any
+) -> dict[str, Any]:
+    body: dict[str, Any] = {
+        "type": PROBLEM_BASE + type_slug,
+        "title": title,
+        "status": status,
+        "detail": detail,
+    }
+    if instance:
+        body["instance"] = instance
+    body.update(ext)
+    return body
+
+
+def problem_response(body: dict[str, Any], headers: dict[str, str] | None = None) -> JSONResponse:
+    return JSONResponse(body, status_code=body["status"], media_type=PROBLEM_MEDIA_TYPE, headers=headers)
+
+
+def problem_responses(*errors: type[AppError]) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses=`` entries for the errors a route can return."""
+    return {
+        error.status: {
+            "description": error.title,
+            "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
+        }
+        for error in errors
+    }
+
+
+def install_problem_handlers(app: FastAPI) -> None:
+    @app.exception_handler(AppError)
+    async def _app_error(request: Request, exc: AppError) -> JSONResponse:
+        body = problem(
+            exc.status, exc.title, exc.detail, type_slug=exc.type_slug,
+            instance=request.url.path, **exc.extensions,
+        )
+        return problem_response(body, exc.headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [
+            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+            for e in exc.errors()
+        ]
+        detail = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors)
+        body = problem(422, "The request is not valid", detail, type_slug="invalid-input",
+                       instance=request.url.path, errors=errors)
+        return problem_response(body)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
+        body = problem(exc.status_code, str(exc.detail), str(exc.detail), type_slug=slug,
+                       instance=request.url.path)
+        return problem_response(body, getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        body = problem(500, "Internal error", "The server failed; the error has been logged.",
+                       type_slug="internal-error", instance=request.url.path)
+        return problem_response(body)

@@ -1,0 +1,25 @@
+"""The kinds of background work: each names its Celery task and the queue it runs on.
+
+Queues split work by its weight so heavy analysis can be routed to its own machines.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class JobKind(NamedTuple):
+    name: str
+    task: str  # stable dotted Celery task name
+    queue: str
+
+
+INGEST = JobKind("ingest", "heritage.ingest", "ingest")
+
+JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (INGEST,)}
+QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication")
+
+
+def register_kind(kind: JobKind) -> None:
+    """Add a kind (later capabilities, or test-only kinds in the test suite)."""
+    JOB_KINDS[kind.name] = kind

@@ -1,0 +1,63 @@
+from __future__ import annotations
+
+from collections.abc import Sequence
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from service.db import utcnow
+from service.errors import NotFound
+from service.jobs.dispatch import JobDispatcher
+from service.jobs.kinds import JOB_KINDS
+from service.jobs.models import Job, JobFile
+from service.jobs.repository import JobRepository
+from service.settings import Settings
+
+
+class JobService:
+    def __init__(self, session: Session, dispatcher: JobDispatcher | None, settings: Settings) -> None:
+        self.session = session
+        self.jobs = JobRepository(session)
+        self.dispatcher = dispatcher
+        self.settings = settings
+
+    def create(self, kind: str, *, scan_id: str | None = None,
+               params: dict[str, Any] | None = None) -> Job:
+        """A queued job; it is published to the broker only once the caller commits."""
+        if kind not in JOB_KINDS:
+            raise ValueError(f"unknown job kind {kind!r}")
+        job = self.jobs.add(Job(kind=kind, scan_id=scan_id, params=params or {},
+                                max_attempts=self.settings.job_max_attempts))
+        if self.dispatcher is not None:
+            self.dispatcher.publish_after_commit(self.session, job)
+        return job
+
+    def get(self, job_id: str) -> Job:
+        job = self.jobs.get(job_id)
+        if job is None:
+            raise NotFound(f"no job {job_id}")
+        return job
+
+    def file(self, job_id: str, name: str) -> JobFile:
+        job = self.get(job_id)
+        for job_file in job.files:
+            if job_file.name == name:
+                return job_file
+        raise NotFound(f"job {job_id} has no result file {name!r}")
+
+    def list(self, *, scan_id: str | None = None, status: str | None = None,
+             kind: str | None = None, limit: int = 50, offset: int = 0) -> tuple[Sequence[Job], int]:
+        return self.jobs.list(scan_id=scan_id, status=status, kind=kind, limit=limit, offset=offset)
+
+    def sweep(self) -> list[tuple[str, str]]:
+        """Mark for republishing every job that no worker is running; the caller commits,
+        then publishes the returned (job id, kind) pairs."""
+        now = utcnow()
+        due = self.jobs.to_republish(
+            stale_before=now - timedelta(seconds=self.settings.job_stale_seconds),
+            republish_before=now - timedelta(seconds=self.settings.job_republish_seconds),
+        )
+        for job in due:
+            job.published_at = now
+        return [(job.id, job.kind) for job in due]

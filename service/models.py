@@ -1,0 +1,7 @@
+"""Every mapped class, imported once so the metadata (and Alembic) sees all tables."""
+
+from service.jobs.models import Job, JobFile
+from service.keys.models import ApiKey
+from service.scans.models import Scan
+
+__all__ = ["ApiKey", "Job", "JobFile", "Scan"]

@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from service.jobs.models import Job, JobFile
+from service.scans.models import Scan
+
+
+class ScanRepository:
+    def __init__(self, session: Session) -> None:
+        self.session = session
+
+    def add(self, scan: Scan) -> Scan:
+        self.session.add(scan)
+        self.session.flush()
+        return scan
+
+    def get(self, scan_id: str) -> Scan | None:
+        return self.session.get(Scan, scan_id)
+
+    def get_for_update(self, scan_id: str) -> Scan | None:
+        return self.session.scalar(select(Scan).where(Scan.id == scan_id).with_for_update())
+
+    def by_sha256(self, sha256: str) -> Scan | None:
+        return self.session.scalar(select(Scan).where(Scan.sha256 == sha256))
+
+    def list(self, *, status: str | None, fmt: str | None, limit: int,
+             offset: int) -> tuple[Sequence[Scan], int]:
+        query = select(Scan)
+        if status:
+            query = query.where(Scan.status == status)
+        if fmt:
+            query = query.where(Scan.format == fmt)
+        total = self.session.scalar(select(func.count()).select_from(query.subquery())) or 0
+        rows = self.session.scalars(
+            query.order_by(Scan.created_at.desc(), Scan.id).limit(limit).offset(offset)
+        ).all()
+        return rows, total
+
+    def blob_hashes_of(self, scan: Scan) -> set[str]:
+        """The scan's own blob and every result file of its jobs."""
+        files = self.session.scalars(
+            select(JobFile.sha256).join(Job, Job.id == JobFile.job_id).where(Job.scan_id == scan.id)
+        )
+        return {scan.sha256, *files}
+
+    def hashes_in_use(self, hashes: set[str]) -> set[str]:
+        if not hashes:
+            return set()
+        scans = self.session.scalars(select(Scan.sha256).where(Scan.sha256.in_(hashes)))
+        files = self.session.scalars(select(JobFile.sha256).where(JobFile.sha256.in_(hashes)))
+        return {*scans, *files}
+
+    def delete(self, scan: Scan) -> None:
+        self.session.delete(scan)
+        self.session.flush()

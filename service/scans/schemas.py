@@ -1,0 +1,59 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel
+
+from service.scans.models import Scan, ScanStatus
+
+
+class ScanOut(BaseModel):
+    id: str
+    filename: str
+    format: str
+    size_bytes: int
+    sha256: str
+    status: ScanStatus
+    reason: str | None
+    declared_units: str | None
+    vertex_count: int | None
+    face_count: int | None
+    bbox_min: list[float] | None
+    bbox_max: list[float] | None
+    surface_area: float | None
+    is_watertight: bool | None
+    component_count: int | None
+    has_vertex_colors: bool | None
+    units: str | None
+    mesh_report: dict[str, Any] | None
+    created_at: datetime
+    ingested_at: datetime | None
+    links: dict[str, str]
+
+    @classmethod
+    def of(cls, scan: Scan, *, ingest_job_id: str | None = None) -> ScanOut:
+        links = {
+            "self": f"/scans/{scan.id}",
+            "file": f"/scans/{scan.id}/file",
+            "jobs": f"/jobs?scan_id={scan.id}",
+        }
+        if ingest_job_id:
+            links["ingest_job"] = f"/jobs/{ingest_job_id}"
+        return cls(
+            id=scan.id, filename=scan.filename, format=scan.format, size_bytes=scan.size_bytes,
+            sha256=scan.sha256, status=ScanStatus(scan.status), reason=scan.reason,
+            declared_units=scan.declared_units, vertex_count=scan.vertex_count,
+            face_count=scan.face_count, bbox_min=scan.bbox_min, bbox_max=scan.bbox_max,
+            surface_area=scan.surface_area, is_watertight=scan.is_watertight,
+            component_count=scan.component_count, has_vertex_colors=scan.has_vertex_colors,
+            units=scan.units, mesh_report=scan.mesh_report, created_at=scan.created_at,
+            ingested_at=scan.ingested_at, links=links,
+        )
+
+
+class ScanPage(BaseModel):
+    items: list[ScanOut]
+    total: int
+    limit: int
+    offset: int

@@ -1,0 +1,128 @@
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import NamedTuple
+
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from service.blobs import BlobStore
+from service.db import after_commit
+from service.errors import Invalid, InvalidMesh, NotFound, UnsupportedMediaType
+from service.jobs.dispatch import JobDispatcher
+from service.jobs.kinds import INGEST
+from service.jobs.models import Job, JobStatus
+from service.jobs.repository import JobRepository
+from service.jobs.service import JobService
+from service.scans.models import Scan, ScanStatus
+from service.scans.repository import ScanRepository
+from service.scans.upload import ReceivedUpload
+from service.settings import Settings
+from workers.geometry.mesh_io import MeshFormatError, UnsupportedFormatError, format_from_filename, sniff
+
+log = logging.getLogger(__name__)
+KNOWN_UNITS = ("mm", "cm", "m", "in", "ft")
+
+
+class Registered(NamedTuple):
+    scan: Scan
+    created: bool
+    ingest_job: Job | None
+
+
+class ScanService:
+    def __init__(self, session: Session, blobs: BlobStore, settings: Settings,
+                 dispatcher: JobDispatcher | None) -> None:
+        self.session = session
+        self.scans = ScanRepository(session)
+        self.blobs = blobs
+        self.settings = settings
+        self.jobs = JobService(session, dispatcher, settings)
+
+    def register_upload(self, upload: ReceivedUpload) -> Registered:
+        """Check a received file, store it once, and queue its ingest. Commits.
+
+        Whatever goes wrong, the staged file is removed and no row is left half-written.
+        """
+        staged = upload.staged
+        try:
+            units = upload.fields.get("units") or None
+            if units is not None and units not in KNOWN_UNITS:
+                raise Invalid(f"units must be one of {', '.join(KNOWN_UNITS)}, not {units!r}")
+            try:
+                fmt = format_from_filename(upload.filename)
+            except UnsupportedFormatError as exc:
+                raise UnsupportedMediaType(str(exc)) from None
+            if staged.size == 0:
+                raise InvalidMesh("the file is empty")
+            try:
+                sniff(staged.path, fmt)
+            except MeshFormatError as exc:
+                raise InvalidMesh(str(exc)) from None
+
+            existing = self.scans.by_sha256(staged.sha256)
+            if existing is not None:
+                return Registered(existing, False, self._ingest_job(existing))
+            blob_is_new = staged.commit()
+            try:
+                scan = self.scans.add(Scan(
+                    sha256=staged.sha256, filename=upload.filename, format=fmt,
+                    size_bytes=staged.size, declared_units=units, status=ScanStatus.pending,
+                ))
+                job = self.jobs.create(INGEST.name, scan_id=scan.id)
+                self.session.commit()
+            except IntegrityError:
+                # Someone stored the same bytes a moment ago: theirs is the scan.
+                self.session.rollback()
+                existing = self.scans.by_sha256(staged.sha256)
+                if existing is None:
+                    raise
+                return Registered(existing, False, self._ingest_job(existing))
+            except BaseException:
+                self.session.rollback()
+                if blob_is_new:
+                    self.blobs.delete(staged.sha256)
+                raise
+            return Registered(scan, True, job)
+        finally:
+            staged.discard()
+
+    def _ingest_job(self, scan: Scan) -> Job | None:
+        return JobRepository(self.session).latest_for_scan(scan.id, INGEST.name)
+
+    def get(self, scan_id: str) -> Scan:
+        scan = self.scans.get(scan_id)
+        if scan is None:
+            raise NotFound(f"no scan {scan_id}")
+        return scan
+
+    def get_with_ingest_job(self, scan_id: str) -> tuple[Scan, Job | None]:
+        scan = self.get(scan_id)
+        return scan, self._ingest_job(scan)
+
+    def list(self, *, status: str | None, fmt: str | None, limit: int,
+             offset: int) -> tuple[Sequence[Scan], int]:
+        return self.scans.list(status=status, fmt=fmt, limit=limit, offset=offset)
+
+    def reingest(self, scan_id: str) -> Job:
+        """Queue a fresh ingest, or return the one already waiting or running. Commits."""
+        scan = self.get(scan_id)
+        current = self._ingest_job(scan)
+        if current is not None and current.status in (JobStatus.queued, JobStatus.running):
+            return current
+        scan.status, scan.reason = ScanStatus.pending, None
+        job = self.jobs.create(INGEST.name, scan_id=scan.id)
+        self.session.commit()
+        return job
+
+    def delete(self, scan_id: str) -> None:
+        """Remove the scan, its jobs and every blob nothing else uses. Commits."""
+        scan = self.get(scan_id)
+        hashes = self.scans.blob_hashes_of(scan)
+        self.scans.delete(scan)
+        orphans = hashes - self.scans.hashes_in_use(hashes)
+        # Blobs go only after the rows are gone for good; a crash in between leaves an
+        # unreferenced blob (harmless, collectable), never a row pointing at nothing.
+        after_commit(self.session, lambda: [self.blobs.delete(h) for h in orphans])
+        self.session.commit()

@@ -1,0 +1,135 @@
+"""Streaming multipart reception: the file part goes straight to a staged blob, hashed as it
+arrives, and the size limit is enforced while streaming (never read whole into memory)."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from python_multipart.multipart import MultipartParser, parse_options_header
+from starlette.requests import ClientDisconnect, Request
+
+from service.blobs import BlobStore, StagedBlob
+from service.errors import Invalid, PayloadTooLarge, UnsupportedMediaType
+
+FILE_FIELD = "file"
+MAX_TEXT_FIELD_BYTES = 64 * 1024
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+@dataclass
+class ReceivedUpload:
+    staged: StagedBlob
+    filename: str
+    fields: dict[str, str] = field(default_factory=dict)
+
+
+def check_filename(raw: str) -> str:
+    """The name to keep; refuses anything that could be read as a path."""
+    name = raw.strip()
+    if not name:
+        raise Invalid("the file part has an empty filename")
+    if "/" in name or "\\" in name or name in {".", ".."} or _CONTROL.search(name):
+        raise Invalid(f"the filename {raw!r} must be a plain file name, without '/', '\\', '..' "
+                      "or control characters")
+    if len(name.encode()) > 255:
+        raise Invalid("the filename is longer than 255 bytes")
+    return name
+
+
+class _Receiver:
+    def __init__(self, store: BlobStore, max_bytes: int) -> None:
+        self.store = store
+        self.max_bytes = max_bytes
+        self.fields: dict[str, str] = {}
+        self.staged: StagedBlob | None = None
+        self.filename: str | None = None
+        self._header_field = b""
+        self._header_value = b""
+        self._headers: dict[bytes, bytes] = {}
+        self._part_name: str | None = None
+        self._text: bytearray | None = None
+
+    def callbacks(self) -> dict[str, object]:
+        return {
+            "on_part_begin": self.part_begin,
+            "on_header_field": lambda d, s, e: self._append("_header_field", d[s:e]),
+            "on_header_value": lambda d, s, e: self._append("_header_value", d[s:e]),
+            "on_header_end": self.header_end,
+            "on_headers_finished": self.headers_finished,
+            "on_part_data": self.part_data,
+            "on_part_end": self.part_end,
+        }
+
+    def _append(self, attr: str, data: bytes) -> None:
+        setattr(self, attr, getattr(self, attr) + data)
+
+    def part_begin(self) -> None:
+        self._headers, self._part_name, self._text = {}, None, None
+
+    def header_end(self) -> None:
+        self._headers[self._header_field.lower()] = self._header_value
+        self._header_field, self._header_value = b"", b""
+
+    def headers_finished(self) -> None:
+        disposition, options = parse_options_header(self._headers.get(b"content-disposition", b""))
+        if disposition != b"form-data" or b"name" not in options:
+            raise Invalid("each multipart part needs 'Content-Disposition: form-data; name=...'")
+        self._part_name = options[b"name"].decode("utf-8", "replace")
+        if self._part_name == FILE_FIELD:
+            if self.staged is not None:
+                raise Invalid("send exactly one 'file' part per upload")
+            self.filename = check_filename(options.get(b"filename", b"").decode("utf-8", "replace"))
+            self.staged = self.store.stage()
+        else:
+            self._text = bytearray()
+
+    def part_data(self, data: bytes, start: int, end: int) -> None:
+        if self._part_name == FILE_FIELD and self.staged is not None:
+            if self.staged.size + (end - start) > self.max_bytes:
+                raise PayloadTooLarge(f"the file is larger than the limit of {self.max_bytes} bytes",
+                                      limit_bytes=self.max_bytes)
+            self.staged.write(memoryview(data)[start:end])
+        elif self._text is not None:
+            self._text += data[start:end]
+            if len(self._text) > MAX_TEXT_FIELD_BYTES:
+                raise Invalid(f"form field {self._part_name!r} is longer than {MAX_TEXT_FIELD_BYTES} bytes")
+
+    def part_end(self) -> None:
+        if self._text is not None and self._part_name is not None:
+            self.fields[self._part_name] = self._text.decode("utf-8", "replace")
+        self._text = None
+
+    def discard(self) -> None:
+        if self.staged is not None:
+            self.staged.discard()
+
+
+async def receive_upload(request: Request, store: BlobStore, max_bytes: int) -> ReceivedUpload:
+    """Read a ``multipart/form-data`` body with one ``file`` part (and optional text fields)."""
+    content_type, options = parse_options_header(request.headers.get("content-type"))
+    if content_type != b"multipart/form-data" or b"boundary" not in options:
+        raise UnsupportedMediaType("upload the scan as multipart/form-data with a 'file' part")
+    declared = request.headers.get("content-length")
+    if declared and declared.isdigit() and int(declared) > max_bytes + MAX_TEXT_FIELD_BYTES:
+        raise PayloadTooLarge(f"the upload is larger than the limit of {max_bytes} bytes",
+                              limit_bytes=max_bytes)
+    receiver = _Receiver(store, max_bytes)
+    parser = MultipartParser(options[b"boundary"], receiver.callbacks())  # type: ignore[arg-type]
+    try:
+        async for chunk in request.stream():
+            parser.write(chunk)
+        parser.finalize()
+    except ClientDisconnect:
+        receiver.discard()
+        raise Invalid("the client closed the connection before the upload finished") from None
+    except (Invalid, PayloadTooLarge):
+        receiver.discard()
+        raise
+    except Exception as exc:  # the multipart parser's own errors
+        receiver.discard()
+        raise Invalid(f"the multipart body could not be parsed: {exc}") from None
+    if receiver.staged is None or receiver.filename is None:
+        raise Invalid("the upload has no 'file' part")
+    receiver.staged.close()
+    return ReceivedUpload(receiver.staged, receiver.filename, receiver.fields)

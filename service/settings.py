@@ -1,0 +1,87 @@
+"""Configuration: one pydantic-settings class, read from ``HERITAGE_*`` environment variables."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Self
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+EMBEDDED_BROKER = "filesystem://"
+GiB = 1024**3
+
+
+class Settings(BaseSettings):
+    """Every knob of the service and its workers.
+
+    With nothing set, everything lives under ``./data/``: an SQLite database, a blob
+    directory and a filesystem message queue, so ``heritage serve`` needs no server.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="HERITAGE_", extra="ignore")
+
+    data_dir: Path = Path("data")
+    database_url: str = ""
+    broker_url: str = ""
+    blob_dir: Path | None = None
+
+    embedded_worker: bool | None = Field(
+        default=None,
+        description="Start a worker as a child of `heritage serve`; default: on with the embedded broker.",
+    )
+    worker_concurrency: int = Field(default=1, ge=1, le=64)
+
+    max_upload_bytes: int = Field(default=4 * GiB, ge=1)
+
+    job_heartbeat_seconds: float = Field(default=10.0, gt=0)
+    job_stale_seconds: float = Field(default=60.0, gt=0)
+    job_sweep_seconds: float = Field(default=15.0, gt=0)
+    job_republish_seconds: float = Field(default=3600.0, gt=0)
+    job_max_attempts: int = Field(default=3, ge=1)
+    job_time_limit_seconds: int = Field(default=6 * 3600, ge=1)
+    broker_visibility_timeout_seconds: int = Field(default=12 * 3600, ge=1)
+
+    @model_validator(mode="after")
+    def _fill_defaults_and_check(self) -> Self:
+        if not self.database_url:
+            self.database_url = f"sqlite:///{(self.data_dir / 'heritage.sqlite3').as_posix()}"
+        if not self.broker_url:
+            self.broker_url = EMBEDDED_BROKER
+        if self.blob_dir is None:
+            self.blob_dir = self.data_dir / "blobs"
+        if self.embedded_worker is None:
+            self.embedded_worker = self.uses_embedded_broker
+        if self.job_stale_seconds < 2 * self.job_heartbeat_seconds:
+            raise ValueError(
+                "HERITAGE_JOB_STALE_SECONDS must be at least twice HERITAGE_JOB_HEARTBEAT_SECONDS, "
+                "or a slow heartbeat makes a live job look dead"
+            )
+        if self.broker_visibility_timeout_seconds <= self.job_time_limit_seconds:
+            raise ValueError(
+                "HERITAGE_BROKER_VISIBILITY_TIMEOUT_SECONDS must exceed HERITAGE_JOB_TIME_LIMIT_SECONDS, "
+                "or the broker redelivers jobs that are still running"
+            )
+        if not self.database_url.startswith(("sqlite", "postgresql")):
+            raise ValueError("HERITAGE_DATABASE_URL must be an sqlite:// or postgresql+psycopg:// URL")
+        return self
+
+    @property
+    def uses_embedded_broker(self) -> bool:
+        return self.broker_url.startswith("filesystem")
+
+    @property
+    def broker_dir(self) -> Path:
+        return self.data_dir / "broker"
+
+    @property
+    def blob_root(self) -> Path:
+        assert self.blob_dir is not None  # filled by the validator
+        return self.blob_dir
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """Settings of this process, read once from the environment."""
+    return Settings()

@@ -1,0 +1,187 @@
+"""How a task runs a job: claim it by compare-and-set, keep a heartbeat, record the outcome.
+
+A task body is a plain function ``body(ctx) -> JobOutcome``; it changes rows through
+``ctx.session`` and this module commits them together with the job's final status, fenced
+by the attempt number, so a worker that lost its claim can never overwrite a newer attempt.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import timedelta
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from service.blobs import BlobStore
+from service.db import make_engine, make_session_factory, utcnow
+from service.jobs.models import Job, JobFile, JobStatus
+from service.jobs.repository import JobRepository
+from service.settings import Settings, get_settings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Runtime:
+    settings: Settings
+    sessions: sessionmaker[Session]
+    blobs: BlobStore
+
+
+@lru_cache
+def runtime() -> Runtime:
+    """This process's engine and blob store (rebuilt in each forked pool process)."""
+    settings = get_settings()
+    return Runtime(settings, make_session_factory(make_engine(settings.database_url)),
+                   BlobStore(settings.blob_root))
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    status: JobStatus
+    result: dict[str, Any] | None = None
+    error: dict[str, Any] | None = None
+    message: str | None = None
+
+    @classmethod
+    def succeeded(cls, result: dict[str, Any], message: str = "done") -> JobOutcome:
+        return cls(JobStatus.succeeded, result=result, message=message)
+
+    @classmethod
+    def failed(cls, title: str, detail: str) -> JobOutcome:
+        return cls(JobStatus.failed, error={"title": title, "detail": detail}, message=title)
+
+
+@dataclass
+class JobContext:
+    job_id: str
+    kind: str
+    scan_id: str | None
+    params: dict[str, Any]
+    attempt: int
+    session: Session
+    blobs: BlobStore
+    _progress: Callable[[float, str], None]
+    new_blobs: list[str] = field(default_factory=list)
+
+    def progress(self, fraction: float, message: str) -> None:
+        self._progress(min(max(fraction, 0.0), 1.0), message)
+
+    def save_file(self, name: str, data: bytes | Path, media_type: str) -> None:
+        sha = self.blobs.put_file(data) if isinstance(data, Path) else self.blobs.put_bytes(data)
+        self.new_blobs.append(sha)
+        size = self.blobs.path(sha).stat().st_size
+        self.session.add(JobFile(job_id=self.job_id, name=name, sha256=sha, size_bytes=size,
+                                 media_type=media_type))
+
+    def save_json(self, name: str, payload: dict[str, Any]) -> None:
+        self.save_file(name, json.dumps(payload, indent=2).encode(), "application/json")
+
+
+Body = Callable[[JobContext], JobOutcome]
+FailureHook = Callable[[Session, Job, str], None]
+
+
+class _Heartbeat(threading.Thread):
+    def __init__(self, rt: Runtime, job_id: str, attempt: int) -> None:
+        super().__init__(daemon=True, name=f"heartbeat-{job_id}")
+        self.rt, self.job_id, self.attempt = rt, job_id, attempt
+        self.stopped = threading.Event()
+
+    def beat(self, progress: float | None = None, message: str | None = None) -> None:
+        try:
+            with self.rt.sessions() as session:
+                JobRepository(session).heartbeat(self.job_id, self.attempt,
+                                                 progress=progress, message=message)
+                session.commit()
+        except Exception:  # a missed beat is not fatal; the next one may get through
+            log.warning("heartbeat of job %s failed", self.job_id, exc_info=True)
+
+    def run(self) -> None:
+        while not self.stopped.wait(self.rt.settings.job_heartbeat_seconds):
+            self.beat()
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -> JobStatus | None:
+    """Run ``body`` for the job if this worker wins the claim; returns the final status,
+    or None when another worker has (or had) the job and this delivery is a no-op."""
+    rt = runtime()
+    settings = rt.settings
+    stale_before = utcnow() - timedelta(seconds=settings.job_stale_seconds)
+    with rt.sessions() as session:
+        repo = JobRepository(session)
+        attempt = repo.claim(job_id, worker=worker_name(), stale_before=stale_before)
+        if attempt is None:
+            detail = (f"no attempt finished after {settings.job_max_attempts} tries: "
+                      "the worker was lost or stopped each time")
+            if repo.give_up(job_id, stale_before=stale_before, detail=detail):
+                job = repo.get(job_id)
+                if on_failure is not None and job is not None:
+                    on_failure(session, job, detail)
+                session.commit()
+                return JobStatus.failed
+            session.rollback()
+            log.info("job %s is not claimable (done, running elsewhere or deleted)", job_id)
+            return None
+        session.commit()
+        job = repo.get(job_id)
+        assert job is not None
+        snapshot = (job.kind, job.scan_id, dict(job.params))
+
+    heartbeat = _Heartbeat(rt, job_id, attempt)
+    heartbeat.start()
+    session = rt.sessions()
+    ctx = JobContext(job_id, snapshot[0], snapshot[1], snapshot[2], attempt, session, rt.blobs,
+                     lambda f, m: heartbeat.beat(f, m))
+    try:
+        try:
+            outcome = body(ctx)
+        except Exception as exc:
+            log.exception("job %s (%s) crashed", job_id, snapshot[0])
+            session.rollback()
+            _forget_blobs(rt, ctx.new_blobs)
+            ctx.new_blobs.clear()
+            detail = f"{type(exc).__name__}: {exc}"
+            if on_failure is not None:
+                job = session.get(Job, job_id)
+                if job is not None:
+                    on_failure(session, job, detail)
+            outcome = JobOutcome.failed("The job crashed", detail)
+        recorded = JobRepository(session).finish(
+            job_id, attempt, status=outcome.status, result=outcome.result,
+            error=outcome.error, message=outcome.message)
+        if recorded:
+            session.commit()
+            return outcome.status
+        log.warning("job %s attempt %d lost its claim; discarding its outcome", job_id, attempt)
+        session.rollback()
+        _forget_blobs(rt, ctx.new_blobs)
+        return None
+    finally:
+        heartbeat.stopped.set()
+        session.close()
+
+
+def _forget_blobs(rt: Runtime, hashes: list[str]) -> None:
+    """Delete blobs a discarded attempt wrote, unless a committed row uses them."""
+    if not hashes:
+        return
+    from service.scans.repository import ScanRepository
+
+    with rt.sessions() as session:
+        in_use = ScanRepository(session).hashes_in_use(set(hashes))
+    for sha in set(hashes) - in_use:
+        rt.blobs.delete(sha)
