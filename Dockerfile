@@ -1,0 +1,11 @@
+FROM python:3.11-slim
+WORKDIR /app
+COPY pyproject.toml README.md alembic.ini ./
+COPY service service
+COPY workers workers
+COPY migrations migrations
+RUN pip install --no-cache-dir .
+ENV HERITAGE_DATA_DIR=/data
+VOLUME /data
+EXPOSE 8000
+CMD ["heritage", "serve", "--host", "0.0.0.0", "--port", "8000"]

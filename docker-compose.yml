@@ -1,0 +1,78 @@
+# The scaled-out form: API + N Celery workers + PostgreSQL + Redis, with one shared blob
+# volume. `docker compose up --scale worker=4` for more workers; workers on other machines
+# need the same HERITAGE_* URLs and the blob volume (e.g. over NFS) mounted at /data.
+x-heritage-env: &heritage-env
+  HERITAGE_DATABASE_URL: postgresql+psycopg://heritage:heritage@postgres:5432/heritage
+  HERITAGE_BROKER_URL: redis://redis:6379/0
+  HERITAGE_DATA_DIR: /data
+  HERITAGE_EMBEDDED_WORKER: "false"
+
+services:
+  postgres:
+    image: postgres:16
+    environment:
+      POSTGRES_USER: heritage
+      POSTGRES_PASSWORD: heritage
+      POSTGRES_DB: heritage
+    volumes: [pgdata:/var/lib/postgresql/data]
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U heritage -d heritage"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+
+  redis:
+    image: redis:7
+    # Jobs live in PostgreSQL; Redis holds only messages, and the API's sweeper republishes
+    # any it loses, but append-only keeps restarts cheap.
+    command: ["redis-server", "--appendonly", "yes"]
+    volumes: [redisdata:/data]
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+
+  migrate:
+    build: .
+    command: ["heritage", "migrate"]
+    environment: *heritage-env
+    depends_on:
+      postgres: {condition: service_healthy}
+    restart: "no"
+
+  api:
+    build: .
+    command: ["heritage", "serve", "--host", "0.0.0.0", "--port", "8000"]
+    environment: *heritage-env
+    ports: ["8000:8000"]
+    volumes: [blobs:/data]
+    depends_on:
+      migrate: {condition: service_completed_successfully}
+      redis: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=3)"]
+      interval: 10s
+      timeout: 5s
+      retries: 10
+
+  worker:
+    build: .
+    command: ["heritage", "worker", "--concurrency", "2"]
+    environment: *heritage-env
+    volumes: [blobs:/data]
+    deploy:
+      replicas: ${HERITAGE_WORKERS:-2}
+    depends_on:
+      migrate: {condition: service_completed_successfully}
+      redis: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD-SHELL", "celery -A workers.celery_app inspect ping -d heritage-1@$$HOSTNAME"]  # the worker is PID 1
+      interval: 30s
+      timeout: 10s
+      retries: 3
+
+volumes:
+  pgdata:
+  redisdata:
+  blobs:

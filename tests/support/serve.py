@@ -1,0 +1,76 @@
+"""``heritage serve`` as a child process, for end-to-end tests and benchmarks."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import httpx
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def wait_for(predicate: Callable[[], object], timeout: float = 60.0, interval: float = 0.1,
+             what: str = "condition") -> object:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise TimeoutError(f"timed out after {timeout}s waiting for {what}")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Serve:
+    """``heritage serve`` in its own process group, with the embedded defaults."""
+
+    def __init__(self, data_dir: Path, log: Path, **env: str) -> None:
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        clean = {k: v for k, v in os.environ.items() if not k.startswith("HERITAGE_")}
+        self.env = {**clean, "PYTHONPATH": str(REPO_ROOT), "HERITAGE_DATA_DIR": str(data_dir),
+                    "HERITAGE_JOB_SWEEP_SECONDS": "0.5", **env}
+        self.log_path = log
+        self._log = open(log, "ab")  # noqa: SIM115
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "service.cli", "serve", "--port", str(self.port)],
+            cwd=REPO_ROOT, env=self.env, stdout=self._log, stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        wait_for(self._healthy, timeout=60, what=f"serve on {self.url}")
+
+    def _healthy(self) -> bool:
+        if self.process.poll() is not None:
+            raise RuntimeError(f"serve exited:\n{self.log_path.read_text()}")
+        try:
+            return httpx.get(f"{self.url}/health", timeout=1).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def key(self, role: str) -> dict[str, str]:
+        """A new key from the CLI, as an Authorization header."""
+        out = subprocess.run([sys.executable, "-m", "service.cli", "keys", "create", "--role", role],
+                             env=self.env, capture_output=True, text=True, check=True, cwd=REPO_ROOT)
+        return {"Authorization": f"Bearer {out.stdout.strip()}"}
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGTERM)
+            try:
+                self.process.wait(40)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        self._log.close()

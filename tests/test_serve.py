@@ -1,0 +1,58 @@
+"""`heritage serve` as a user runs it: real HTTP, a real child worker, a restart."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.support.real_data import LAURANA
+from tests.support.serve import Serve, wait_for
+
+
+def _scan(serve: Serve, scan_id: str) -> dict:  # type: ignore[type-arg]
+    return httpx.get(f"{serve.url}/scans/{scan_id}", timeout=5).json()
+
+
+@pytest.mark.slow
+def test_upload_ingest_ready_over_real_http(tmp_path: Path) -> None:
+    serve = Serve(tmp_path / "data", tmp_path / "serve.log")
+    try:
+        curator = serve.key("curator")
+        with open(LAURANA, "rb") as f:
+            response = httpx.post(f"{serve.url}/scans", headers=curator, timeout=30,
+                                  files={"file": ("laurana.ply", f, "application/octet-stream")})
+        assert response.status_code == 201, response.text
+        scan_id = response.json()["id"]
+        wait_for(lambda: _scan(serve, scan_id)["status"] != "pending", timeout=60, what="ingest")
+        scan = _scan(serve, scan_id)
+        assert scan["status"] == "ready", scan
+        assert (scan["vertex_count"], scan["face_count"]) == (25_160, 50_000)
+        original = httpx.get(f"{serve.url}/scans/{scan_id}/file", timeout=30)
+        assert original.content == LAURANA.read_bytes()
+        assert (tmp_path / "data" / "heritage.sqlite3").is_file()  # the embedded default
+    finally:
+        serve.stop()
+
+
+@pytest.mark.slow
+def test_queued_jobs_survive_a_restart(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    first = Serve(data, tmp_path / "serve.log", HERITAGE_EMBEDDED_WORKER="false")
+    try:
+        curator = first.key("curator")
+        response = httpx.post(f"{first.url}/scans", headers=curator, timeout=30,
+                              files={"file": ("laurana.ply", LAURANA.read_bytes())})
+        assert response.status_code == 201
+        scan_id = response.json()["id"]
+        assert _scan(first, scan_id)["status"] == "pending"  # no worker yet
+    finally:
+        first.stop()
+    second = Serve(data, tmp_path / "serve.log")
+    try:
+        wait_for(lambda: _scan(second, scan_id)["status"] == "ready", timeout=60,
+                 what="the queued ingest after restart")
+    finally:
+        second.stop()
+    assert second.process.returncode is not None

@@ -1,0 +1,136 @@
+"""The job machinery with real worker processes: claim, heartbeat, recovery, fencing."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+from pathlib import Path
+
+from fastapi.testclient import TestClient
+
+from service.db import utcnow
+from service.jobs.models import Job, JobStatus
+from service.jobs.repository import JobRepository
+from service.jobs.service import JobService
+from tests.support.serve import wait_for
+from tests.support.jobs import WAIT_FOR_FILE
+
+
+def _create_wait_job(client: TestClient, release: Path, **params: object) -> str:
+    state = client.app.state  # type: ignore[attr-defined]
+    with state.session_factory() as session:
+        job = JobService(session, state.dispatcher, state.settings).create(
+            WAIT_FOR_FILE.name, params={"release_file": str(release), **params})
+        session.commit()  # the message goes out only now
+        return job.id
+
+
+def _job(client: TestClient, job_id: str) -> dict:  # type: ignore[type-arg]
+    response = client.get(f"/jobs/{job_id}")
+    assert response.status_code == 200
+    return response.json()
+
+
+def test_job_runs_on_a_real_worker_and_its_file_downloads(client, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    start_worker(WAIT_FOR_FILE.queue)
+    release = tmp_path / "release"
+    job_id = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, job_id)["status"] == "running", what="running")
+    running = _job(client, job_id)
+    assert running["started_at"] and running["message"] == "waiting for the release file"
+    release.write_bytes(b"hello plaster")
+    wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="succeeded")
+    done = _job(client, job_id)
+    assert done["progress"] == 1.0 and done["result"] == {"attempt": 1, "bytes": 13}
+    [file] = done["files"]
+    download = client.get(file["href"])
+    assert download.status_code == 200 and download.content == b"hello plaster"
+
+
+def test_a_killed_worker_does_not_lose_its_job(client, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    first = start_worker(WAIT_FOR_FILE.queue)
+    release = tmp_path / "release"
+    job_id = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, job_id)["status"] == "running", what="first claim")
+    first.kill()  # SIGKILL mid-job: nothing is acked, nothing is cleaned up
+
+    start_worker(WAIT_FOR_FILE.queue)
+    sweeper = client.app.state.sweeper  # type: ignore[attr-defined]
+    # The dead worker's heartbeat goes stale, the sweeper republishes, the new worker claims.
+    wait_for(lambda: sweeper.sweep_once() >= 1, timeout=30, interval=0.5, what="stale job swept")
+    wait_for(lambda: _job(client, job_id)["attempts"] == 2, what="second claim")
+    release.write_bytes(b"x")
+    wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="succeeded")
+    assert _job(client, job_id)["result"] == {"attempt": 2, "bytes": 1}
+
+
+def test_a_duplicate_delivery_is_a_no_op(client, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    start_worker(WAIT_FOR_FILE.queue)
+    release = tmp_path / "release"
+    release.write_bytes(b"once")
+    job_id = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="succeeded")
+    client.app.state.dispatcher.publish(job_id, WAIT_FOR_FILE.name)  # type: ignore[attr-defined]
+    client.app.state.dispatcher.publish(job_id, WAIT_FOR_FILE.name)  # type: ignore[attr-defined]
+    # A second job proves the worker has consumed the duplicates (one queue, one process).
+    marker = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, marker)["status"] == "succeeded", what="marker job")
+    done = _job(client, job_id)
+    assert done["attempts"] == 1 and len(done["files"]) == 1
+
+
+def test_claim_is_compare_and_set(session_factory) -> None:  # type: ignore[no-untyped-def]
+    with session_factory() as session:
+        job = JobRepository(session).add(Job(kind=WAIT_FOR_FILE.name, max_attempts=2))
+        session.commit()
+        repo = JobRepository(session)
+        fresh = utcnow() - timedelta(seconds=60)
+        assert repo.claim(job.id, worker="a", stale_before=fresh) == 1
+        assert repo.claim(job.id, worker="b", stale_before=fresh) is None  # a is alive
+        # a's heartbeat is older than the stale cut-off: b may take over, and a is fenced out
+        assert repo.claim(job.id, worker="b", stale_before=utcnow() + timedelta(seconds=1)) == 2
+        assert not repo.finish(job.id, 1, status=JobStatus.succeeded)
+        assert repo.finish(job.id, 2, status=JobStatus.succeeded)
+        # attempts are spent once max_attempts is reached
+        job2 = repo.add(Job(kind=WAIT_FOR_FILE.name, max_attempts=1))
+        assert repo.claim(job2.id, worker="a", stale_before=fresh) == 1
+        later = utcnow() + timedelta(seconds=1)
+        assert repo.claim(job2.id, worker="b", stale_before=later) is None
+        assert repo.give_up(job2.id, stale_before=later, detail="lost")
+        session.commit()
+        assert session.get(Job, job2.id).status == JobStatus.failed  # type: ignore[union-attr]
+
+
+def test_nothing_is_published_before_commit_or_after_rollback(client, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    state = client.app.state  # type: ignore[attr-defined]
+    published: list[str] = []
+    original = state.dispatcher.publish
+    state.dispatcher.publish = lambda job_id, kind: published.append(job_id) or True
+    try:
+        with state.session_factory() as session:
+            job = JobService(session, state.dispatcher, state.settings).create(
+                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+            session.flush()
+            assert published == []
+            session.rollback()
+        assert published == []
+        with state.session_factory() as session:
+            job = JobService(session, state.dispatcher, state.settings).create(
+                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+            assert published == []
+            session.commit()
+        assert published == [job.id]
+    finally:
+        state.dispatcher.publish = original
+
+
+def test_unpublished_jobs_are_swept(client, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    state = client.app.state  # type: ignore[attr-defined]
+    with state.session_factory() as session:
+        job = JobService(session, None, state.settings).create(
+            WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+        session.commit()  # no dispatcher: as if the broker had been down
+        job_id = job.id
+    assert state.sweeper.sweep_once() == 1
+    assert state.sweeper.sweep_once() == 0  # published now; not again until it goes stale
+    with state.session_factory() as session:
+        assert session.get(Job, job_id).published_at is not None  # type: ignore[union-attr]
