@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import pytest
-from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 
 from service.app import create_app
@@ -38,9 +37,8 @@ ALLOWED_ROLES = {
 
 
 def _routes() -> set[tuple[str, str]]:
-    app = create_app()
-    return {(method, route.path) for route in app.routes if isinstance(route, APIRoute)
-            for method in route.methods if method != "HEAD"}
+    paths = create_app().openapi()["paths"]
+    return {(method.upper(), path) for path, operations in paths.items() for method in operations}
 
 
 def test_every_route_is_classified() -> None:

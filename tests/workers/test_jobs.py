@@ -97,6 +97,7 @@ def test_claim_is_compare_and_set(session_factory) -> None:  # type: ignore[no-u
         assert repo.claim(job2.id, worker="b", stale_before=later) is None
         assert repo.give_up(job2.id, stale_before=later, detail="lost")
         session.commit()
+        session.expire_all()
         assert session.get(Job, job2.id).status == JobStatus.failed  # type: ignore[union-attr]
 
 
