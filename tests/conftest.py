@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import signal
 import subprocess
 import sys
@@ -101,6 +102,7 @@ def settings(stack: Stack) -> Iterator[Settings]:
         for table in reversed(Base.metadata.sorted_tables):
             conn.execute(table.delete())
     engine.dispose()
+    shutil.rmtree(stack.settings.blob_root / "sha256", ignore_errors=True)
 
 
 @pytest.fixture

@@ -1,0 +1,143 @@
+"""Scans over the API, ingested by a real worker process on each backend."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from tests.support import meshes
+from tests.support.real_data import DEMOSTHENES, LAURANA
+from tests.support.serve import wait_for
+
+Auth = Callable[[str], dict[str, str]]
+
+
+def upload(client: TestClient, auth: Auth, path: Path, name: str | None = None, **fields: str):
+    with open(path, "rb") as f:
+        return client.post("/scans", headers=auth("curator"), data=fields,
+                           files={"file": (name or path.name, f, "application/octet-stream")})
+
+
+def wait_ingested(client: TestClient, scan_id: str) -> dict:  # type: ignore[type-arg]
+    def settled() -> dict | None:  # type: ignore[type-arg]
+        scan = client.get(f"/scans/{scan_id}").json()
+        return scan if scan["status"] != "pending" else None
+
+    return wait_for(settled, timeout=60, what=f"ingest of {scan_id}")  # type: ignore[return-value]
+
+
+def _box_files(tmp_path: Path) -> dict[str, Path]:
+    vertices, faces = meshes.box_mesh()
+    colors = meshes.vertex_colors_for(vertices)
+    return {
+        "ply-binary": meshes.write_ply(tmp_path / "box.ply", vertices, faces, colors),
+        "ply-ascii": meshes.write_ply(tmp_path / "box-ascii.ply", vertices, faces, colors, binary=False),
+        "obj": meshes.write_obj(tmp_path / "box.obj", vertices, faces),
+        "stl-binary": meshes.write_stl(tmp_path / "box.stl", vertices, faces),
+        "stl-ascii": meshes.write_stl(tmp_path / "box-ascii.stl", vertices, faces, binary=False),
+        "off": meshes.write_off(tmp_path / "box.off", vertices, faces),
+        "glb": meshes.write_glb(tmp_path / "box.glb", [(vertices, faces)]),
+    }
+
+
+@pytest.mark.parametrize("kind", ["ply-binary", "ply-ascii", "obj", "stl-binary", "stl-ascii",
+                                  "off", "glb"])
+def test_every_format_round_trips_to_ready(client, auth, worker, tmp_path, kind) -> None:  # type: ignore[no-untyped-def]
+    path = _box_files(tmp_path)[kind]
+    vertices, faces = meshes.box_mesh()
+    response = upload(client, auth, path)
+    assert response.status_code == 201, response.text
+    created = response.json()
+    assert response.headers["location"] == f"/scans/{created['id']}"
+    assert created["status"] == "pending" and "ingest_job" in created["links"]
+    scan = wait_ingested(client, created["id"])
+    assert scan["status"] == "ready", scan
+    assert scan["face_count"] == len(faces)
+    # STL keeps three corners per triangle: nothing is merged, so 3 vertices per face
+    expected_vertices = 3 * len(faces) if kind.startswith("stl") else len(vertices)
+    assert scan["vertex_count"] == expected_vertices
+    assert scan["is_watertight"] is (not kind.startswith("stl"))
+    assert scan["component_count"] == (len(faces) if kind.startswith("stl") else 1)
+    assert scan["has_vertex_colors"] is kind.startswith("ply")
+    assert scan["bbox_min"] == pytest.approx(vertices.min(axis=0).tolist())
+    assert scan["bbox_max"] == pytest.approx(vertices.max(axis=0).tolist())
+    job = client.get(scan["links"]["ingest_job"]).json()
+    assert job["status"] == "succeeded" and job["progress"] == 1.0
+    report = client.get(job["files"][0]["href"]).json()
+    assert report["vertex_count"] == scan["vertex_count"]
+
+
+def test_real_scans_ingest_with_exact_counts(client, auth, worker) -> None:  # type: ignore[no-untyped-def]
+    for path, counts in ((LAURANA, (25_160, 50_000)), (DEMOSTHENES, (8_394, 16_719))):
+        scan = wait_ingested(client, upload(client, auth, path, units="mm").json()["id"])
+        assert scan["status"] == "ready"
+        assert (scan["vertex_count"], scan["face_count"]) == counts
+        assert scan["units"] == "mm" and scan["surface_area"] > 0
+
+
+def test_identical_bytes_give_back_the_same_scan(client, auth, blob_files, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = _box_files(tmp_path)["ply-binary"]
+    first = upload(client, auth, path)
+    files_after_first = blob_files()
+    second = upload(client, auth, path, name="renamed.ply")
+    assert (first.status_code, second.status_code) == (201, 200)
+    assert second.json()["id"] == first.json()["id"]
+    assert blob_files() == files_after_first  # no second copy
+    assert client.get("/scans").json()["total"] == 1
+    assert client.get("/jobs", params={"kind": "ingest"}).json()["total"] == 1
+
+
+def test_file_download_with_range_and_filename(client, auth, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = _box_files(tmp_path)["ply-binary"]
+    content = path.read_bytes()
+    scan_id = upload(client, auth, path, name="Cornice, Wörlitz.ply").json()["id"]
+    whole = client.get(f"/scans/{scan_id}/file")
+    assert whole.status_code == 200 and whole.content == content
+    assert "filename*=utf-8''Cornice%2C%20W%C3%B6rlitz.ply" in whole.headers["content-disposition"]
+    assert whole.headers["accept-ranges"] == "bytes"
+    part = client.get(f"/scans/{scan_id}/file", headers={"Range": "bytes=10-99"})
+    assert part.status_code == 206 and part.content == content[10:100]
+    assert part.headers["content-range"] == f"bytes 10-99/{len(content)}"
+    past = client.get(f"/scans/{scan_id}/file", headers={"Range": f"bytes={len(content) + 5}-"})
+    assert past.status_code == 416
+
+
+def test_listing_filters_and_pages(client, auth, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    files = _box_files(tmp_path)
+    for kind in ("ply-binary", "ply-ascii", "obj"):
+        assert upload(client, auth, files[kind]).status_code == 201
+    assert client.get("/scans", params={"format": "ply"}).json()["total"] == 2
+    assert client.get("/scans", params={"format": "obj"}).json()["total"] == 1
+    assert client.get("/scans", params={"status": "ready"}).json()["total"] == 0
+    page = client.get("/scans", params={"limit": 2, "offset": 2}).json()
+    assert (page["total"], len(page["items"])) == (3, 1)
+    bad = client.get("/scans", params={"format": "exe"})
+    assert bad.status_code == 422 and bad.headers["content-type"] == "application/problem+json"
+
+
+def test_delete_removes_rows_and_blobs(client, auth, worker, blob_files, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    before = blob_files()
+    scan_id = upload(client, auth, _box_files(tmp_path)["obj"]).json()["id"]
+    scan = wait_ingested(client, scan_id)
+    job_id = scan["links"]["ingest_job"].rsplit("/", 1)[1]
+    assert len(blob_files()) == len(before) + 2  # the scan and its mesh report
+    assert client.delete(f"/scans/{scan_id}", headers=auth("curator")).status_code == 204
+    assert client.get(f"/scans/{scan_id}").status_code == 404
+    assert client.get(f"/jobs/{job_id}").status_code == 404
+    assert blob_files() == before
+    assert client.delete(f"/scans/{scan_id}", headers=auth("curator")).status_code == 404
+
+
+def test_reingest_returns_a_job_location(client, auth, worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    scan_id = upload(client, auth, _box_files(tmp_path)["off"]).json()["id"]
+    wait_ingested(client, scan_id)
+    response = client.post(f"/scans/{scan_id}/ingest", headers=auth("curator"))
+    assert response.status_code == 202
+    job_id = response.json()["id"]
+    assert response.headers["location"] == f"/jobs/{job_id}"
+    wait_for(lambda: client.get(f"/jobs/{job_id}").json()["status"] == "succeeded", what="re-ingest")
+    assert client.get(f"/scans/{scan_id}").json()["status"] == "ready"
+    assert client.get("/jobs", params={"scan_id": scan_id}).json()["total"] == 2
