@@ -111,7 +111,11 @@ def test_listing_filters_and_pages(client, auth, tmp_path) -> None:  # type: ign
         assert upload(client, auth, files[kind]).status_code == 201
     assert client.get("/scans", params={"format": "ply"}).json()["total"] == 2
     assert client.get("/scans", params={"format": "obj"}).json()["total"] == 1
-    assert client.get("/scans", params={"status": "ready"}).json()["total"] == 0
+    by_status = {status: client.get("/scans", params={"status": status}).json()
+                 for status in ("pending", "ready", "rejected", "failed")}
+    assert sum(page["total"] for page in by_status.values()) == 3  # a worker may be ingesting
+    assert all(item["status"] == status for status, page in by_status.items()
+               for item in page["items"])
     page = client.get("/scans", params={"limit": 2, "offset": 2}).json()
     assert (page["total"], len(page["items"])) == (3, 1)
     bad = client.get("/scans", params={"format": "exe"})

@@ -34,9 +34,10 @@ def test_job_runs_on_a_real_worker_and_its_file_downloads(client, start_worker, 
     start_worker(WAIT_FOR_FILE.queue)
     release = tmp_path / "release"
     job_id = _create_wait_job(client, release)
-    wait_for(lambda: _job(client, job_id)["status"] == "running", what="running")
+    wait_for(lambda: _job(client, job_id)["message"] == "waiting for the release file",
+             what="progress message")
     running = _job(client, job_id)
-    assert running["started_at"] and running["message"] == "waiting for the release file"
+    assert running["status"] == "running" and running["started_at"]
     release.write_bytes(b"hello plaster")
     wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="succeeded")
     done = _job(client, job_id)
