@@ -105,8 +105,10 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             checks["database"] = f"error: {type(exc).__name__}"
         checks["blob_store"] = "ok" if app.state.blobs.staging_dir.is_dir() else "missing"
         healthy = all(v == "ok" for v in checks.values())
-        return JSONResponse({"status": "ok" if healthy else "degraded", "checks": checks,
-                             "version": __version__}, status_code=200 if healthy else 503)
+        return JSONResponse(
+            {"status": "ok" if healthy else "degraded", "checks": checks, "version": __version__},
+            status_code=200 if healthy else 503,
+        )
 
     _add_problem_schema(app)
     return app
@@ -122,9 +124,13 @@ def _add_problem_schema(app: FastAPI) -> None:
         schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = {
             "type": "object",
             "description": "RFC 9457 problem details",
-            "properties": {"type": {"type": "string"}, "title": {"type": "string"},
-                           "status": {"type": "integer"}, "detail": {"type": "string"},
-                           "instance": {"type": "string"}},
+            "properties": {
+                "type": {"type": "string"},
+                "title": {"type": "string"},
+                "status": {"type": "integer"},
+                "detail": {"type": "string"},
+                "instance": {"type": "string"},
+            },
             "required": ["type", "title", "status", "detail"],
         }
         app.openapi_schema = schema

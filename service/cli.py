@@ -27,8 +27,13 @@ def _serve(args: argparse.Namespace) -> int:
         upgrade(settings.database_url)
     worker = _start_embedded_worker(args) if settings.embedded_worker else None
     try:
-        uvicorn.run(create_app(settings), host=args.host, port=args.port,
-                    log_level=args.log_level.lower(), timeout_graceful_shutdown=10)
+        uvicorn.run(
+            create_app(settings),
+            host=args.host,
+            port=args.port,
+            log_level=args.log_level.lower(),
+            timeout_graceful_shutdown=10,
+        )
     finally:
         if worker is not None:
             _stop(worker)
@@ -63,9 +68,14 @@ def _worker(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     argv = [
-        "worker", f"--loglevel={args.log_level}", f"--concurrency={args.concurrency or settings.worker_concurrency}",
-        f"--queues={args.queues or ','.join(QUEUES)}", "--pool=prefork",
-        "--without-mingle", "--without-gossip", f"--hostname=heritage-{os.getpid()}@%h",
+        "worker",
+        f"--loglevel={args.log_level}",
+        f"--concurrency={args.concurrency or settings.worker_concurrency}",
+        f"--queues={args.queues or ','.join(QUEUES)}",
+        "--pool=prefork",
+        "--without-mingle",
+        "--without-gossip",
+        f"--hostname=heritage-{os.getpid()}@%h",
     ]
     for module in args.include or ():
         argv.append(f"--include={module}")
@@ -85,7 +95,6 @@ def _keys(args: argparse.Namespace) -> int:
     from service.db import make_engine, make_session_factory
     from service.errors import AppError
     from service.keys.service import KeyService
-
     from service.migrate import upgrade
 
     settings = get_settings()
@@ -99,7 +108,9 @@ def _keys(args: argparse.Namespace) -> int:
                 issued = service.issue(args.role, args.name)
                 session.commit()
                 print(issued.secret)
-                print(f"created {issued.key.role} key {issued.key.id} (shown once)", file=sys.stderr)
+                print(
+                    f"created {issued.key.role} key {issued.key.id} (shown once)", file=sys.stderr
+                )
             elif args.keys_command == "list":
                 for key in service.list():
                     state = "revoked" if key.revoked_at else "active"
@@ -116,15 +127,19 @@ def _keys(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="heritage", description=__doc__)
-    parser.add_argument("--log-level", default="INFO",
-                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    parser.add_argument(
+        "--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"]
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     serve = sub.add_parser("serve", help="run the API (and, embedded, its worker)")
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--migrate", action="store_true",
-                       help="migrate a PostgreSQL database first (SQLite always is)")
+    serve.add_argument(
+        "--migrate",
+        action="store_true",
+        help="migrate a PostgreSQL database first (SQLite always is)",
+    )
     serve.add_argument("--include", action="append", help=argparse.SUPPRESS)
     serve.set_defaults(handler=_serve)
 
@@ -141,8 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     keys = sub.add_parser("keys", help="manage API keys")
     keys_sub = keys.add_subparsers(dest="keys_command", required=True)
     create = keys_sub.add_parser("create", help="print a new key")
-    create.add_argument("--role", required=True,
-                        choices=["curator", "researcher", "fabricator", "admin"])
+    create.add_argument(
+        "--role", required=True, choices=["curator", "researcher", "fabricator", "admin"]
+    )
     create.add_argument("--name", default="")
     keys_sub.add_parser("list")
     revoke = keys_sub.add_parser("revoke")
@@ -156,9 +172,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     raw = list(sys.argv[1:] if argv is None else argv)
     if "--log-level" in raw[1:] and raw[0] != "--log-level":
         i = raw.index("--log-level")
-        raw = raw[i:i + 2] + raw[:i] + raw[i + 2:]
+        raw = raw[i : i + 2] + raw[:i] + raw[i + 2 :]
     args = build_parser().parse_args(raw)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
     return int(args.handler(args) or 0)
 
 

@@ -1,4 +1,4 @@
-"""FastAPI dependencies as ``Annotated`` aliases: sessions, settings, the caller's key, role guards."""
+"""FastAPI dependencies as `Annotated` aliases: sessions, settings, the key, role guards."""
 
 from __future__ import annotations
 

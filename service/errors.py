@@ -85,7 +85,9 @@ def problem(
 
 
 def problem_response(body: dict[str, Any], headers: dict[str, str] | None = None) -> JSONResponse:
-    return JSONResponse(body, status_code=body["status"], media_type=PROBLEM_MEDIA_TYPE, headers=headers)
+    return JSONResponse(
+        body, status_code=body["status"], media_type=PROBLEM_MEDIA_TYPE, headers=headers
+    )
 
 
 def problem_responses(*errors: type[AppError]) -> dict[int | str, dict[str, Any]]:
@@ -103,8 +105,12 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(AppError)
     async def _app_error(request: Request, exc: AppError) -> JSONResponse:
         body = problem(
-            exc.status, exc.title, exc.detail, type_slug=exc.type_slug,
-            instance=request.url.path, **exc.extensions,
+            exc.status,
+            exc.title,
+            exc.detail,
+            type_slug=exc.type_slug,
+            instance=request.url.path,
+            **exc.extensions,
         )
         return problem_response(body, exc.headers)
 
@@ -115,20 +121,36 @@ def install_problem_handlers(app: FastAPI) -> None:
             for e in exc.errors()
         ]
         detail = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors)
-        body = problem(422, "The request is not valid", detail, type_slug="invalid-input",
-                       instance=request.url.path, errors=errors)
+        body = problem(
+            422,
+            "The request is not valid",
+            detail,
+            type_slug="invalid-input",
+            instance=request.url.path,
+            errors=errors,
+        )
         return problem_response(body)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
-        body = problem(exc.status_code, str(exc.detail), str(exc.detail), type_slug=slug,
-                       instance=request.url.path)
+        body = problem(
+            exc.status_code,
+            str(exc.detail),
+            str(exc.detail),
+            type_slug=slug,
+            instance=request.url.path,
+        )
         return problem_response(body, getattr(exc, "headers", None))
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error on %s %s", request.method, request.url.path)
-        body = problem(500, "Internal error", "The server failed; the error has been logged.",
-                       type_slug="internal-error", instance=request.url.path)
+        body = problem(
+            500,
+            "Internal error",
+            "The server failed; the error has been logged.",
+            type_slug="internal-error",
+            instance=request.url.path,
+        )
         return problem_response(body)

@@ -29,7 +29,7 @@ class Settings(BaseSettings):
 
     embedded_worker: bool | None = Field(
         default=None,
-        description="Start a worker as a child of `heritage serve`; default: on with the embedded broker.",
+        description="Start a worker as a child of `heritage serve` (default: if broker embedded)",
     )
     worker_concurrency: int = Field(default=1, ge=1, le=64)
 
@@ -60,11 +60,13 @@ class Settings(BaseSettings):
             )
         if self.broker_visibility_timeout_seconds <= self.job_time_limit_seconds:
             raise ValueError(
-                "HERITAGE_BROKER_VISIBILITY_TIMEOUT_SECONDS must exceed HERITAGE_JOB_TIME_LIMIT_SECONDS, "
-                "or the broker redelivers jobs that are still running"
+                "HERITAGE_BROKER_VISIBILITY_TIMEOUT_SECONDS must exceed "
+                "HERITAGE_JOB_TIME_LIMIT_SECONDS, or the broker redelivers jobs still running"
             )
         if not self.database_url.startswith(("sqlite", "postgresql")):
-            raise ValueError("HERITAGE_DATABASE_URL must be an sqlite:// or postgresql+psycopg:// URL")
+            raise ValueError(
+                "HERITAGE_DATABASE_URL must be an sqlite:// or postgresql+psycopg:// URL"
+            )
         return self
 
     @property

@@ -78,7 +78,9 @@ def _flush_redis(url: str) -> None:
 
 
 @pytest.fixture(scope="session", params=BACKENDS)
-def stack(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+def stack(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Stack]:
     data_dir = tmp_path_factory.mktemp(f"data-{request.param}")
     env = {"HERITAGE_DATA_DIR": str(data_dir), **FAST_JOB_TIMINGS}
     cleanup: Callable[[], None] = lambda: None  # noqa: E731
@@ -120,8 +122,10 @@ def session_factory(client: TestClient):  # type: ignore[no-untyped-def]
 def api_keys(session_factory) -> dict[str, str]:  # type: ignore[no-untyped-def]
     """One active secret per role."""
     with session_factory() as session:
-        secrets_by_role = {role.value: KeyService(session).issue(role.value, f"test {role}").secret
-                           for role in Role}
+        secrets_by_role = {
+            role.value: KeyService(session).issue(role.value, f"test {role}").secret
+            for role in Role
+        }
         session.commit()
     return secrets_by_role
 
@@ -138,10 +142,23 @@ class WorkerProcess:
         self.log_path = log_path
         self._log = open(log_path, "wb")  # noqa: SIM115
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "worker", "--queues", queues,
-             "--include", "tests.support.jobs", "--concurrency", "1"],
-            env=stack.child_env(), stdout=self._log, stderr=subprocess.STDOUT,
-            start_new_session=True, cwd=REPO_ROOT,
+            [
+                sys.executable,
+                "-m",
+                "service.cli",
+                "worker",
+                "--queues",
+                queues,
+                "--include",
+                "tests.support.jobs",
+                "--concurrency",
+                "1",
+            ],
+            env=stack.child_env(),
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            cwd=REPO_ROOT,
         )
         self.wait_ready()
 

@@ -21,8 +21,12 @@ def test_upload_ingest_ready_over_real_http(tmp_path: Path) -> None:
     try:
         curator = serve.key("curator")
         with open(LAURANA, "rb") as f:
-            response = httpx.post(f"{serve.url}/scans", headers=curator, timeout=30,
-                                  files={"file": ("laurana.ply", f, "application/octet-stream")})
+            response = httpx.post(
+                f"{serve.url}/scans",
+                headers=curator,
+                timeout=30,
+                files={"file": ("laurana.ply", f, "application/octet-stream")},
+            )
         assert response.status_code == 201, response.text
         scan_id = response.json()["id"]
         wait_for(lambda: _scan(serve, scan_id)["status"] != "pending", timeout=60, what="ingest")
@@ -42,8 +46,12 @@ def test_queued_jobs_survive_a_restart(tmp_path: Path) -> None:
     first = Serve(data, tmp_path / "serve.log", HERITAGE_EMBEDDED_WORKER="false")
     try:
         curator = first.key("curator")
-        response = httpx.post(f"{first.url}/scans", headers=curator, timeout=30,
-                              files={"file": ("laurana.ply", LAURANA.read_bytes())})
+        response = httpx.post(
+            f"{first.url}/scans",
+            headers=curator,
+            timeout=30,
+            files={"file": ("laurana.ply", LAURANA.read_bytes())},
+        )
         assert response.status_code == 201
         scan_id = response.json()["id"]
         assert _scan(first, scan_id)["status"] == "pending"  # no worker yet
@@ -51,8 +59,11 @@ def test_queued_jobs_survive_a_restart(tmp_path: Path) -> None:
         first.stop()
     second = Serve(data, tmp_path / "serve.log")
     try:
-        wait_for(lambda: _scan(second, scan_id)["status"] == "ready", timeout=60,
-                 what="the queued ingest after restart")
+        wait_for(
+            lambda: _scan(second, scan_id)["status"] == "ready",
+            timeout=60,
+            what="the queued ingest after restart",
+        )
     finally:
         second.stop()
     assert second.process.returncode is not None

@@ -29,13 +29,15 @@ def create_celery(settings: Settings) -> Celery:
     }
     if settings.uses_embedded_broker:
         # kombu's filesystem transport: one file per message under data/broker/, so queued
-        # jobs survive a restart with no server to run. It has no broadcast, hence no remote control.
+        # jobs survive a restart with no server to run. No broadcast, hence no remote control.
         queue_dir = settings.broker_dir / "queue"
         queue_dir.mkdir(parents=True, exist_ok=True)
         (settings.broker_dir / "control").mkdir(parents=True, exist_ok=True)
         transport_options.update(
-            data_folder_in=str(queue_dir), data_folder_out=str(queue_dir),
-            control_folder=str(settings.broker_dir / "control"), polling_interval=0.2,
+            data_folder_in=str(queue_dir),
+            data_folder_out=str(queue_dir),
+            control_folder=str(settings.broker_dir / "control"),
+            polling_interval=0.2,
         )
     app.conf.update(
         broker_transport_options=transport_options,

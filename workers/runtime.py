@@ -41,8 +41,11 @@ class Runtime:
 def runtime() -> Runtime:
     """This process's engine and blob store (rebuilt in each forked pool process)."""
     settings = get_settings()
-    return Runtime(settings, make_session_factory(make_engine(settings.database_url)),
-                   BlobStore(settings.blob_root))
+    return Runtime(
+        settings,
+        make_session_factory(make_engine(settings.database_url)),
+        BlobStore(settings.blob_root),
+    )
 
 
 @dataclass(frozen=True)
@@ -80,8 +83,11 @@ class JobContext:
         sha = self.blobs.put_file(data) if isinstance(data, Path) else self.blobs.put_bytes(data)
         self.new_blobs.append(sha)
         size = self.blobs.path(sha).stat().st_size
-        self.session.add(JobFile(job_id=self.job_id, name=name, sha256=sha, size_bytes=size,
-                                 media_type=media_type))
+        self.session.add(
+            JobFile(
+                job_id=self.job_id, name=name, sha256=sha, size_bytes=size, media_type=media_type
+            )
+        )
 
     def save_json(self, name: str, payload: dict[str, Any]) -> None:
         self.save_file(name, json.dumps(payload, indent=2).encode(), "application/json")
@@ -100,8 +106,9 @@ class _Heartbeat(threading.Thread):
     def beat(self, progress: float | None = None, message: str | None = None) -> None:
         try:
             with self.rt.sessions() as session:
-                JobRepository(session).heartbeat(self.job_id, self.attempt,
-                                                 progress=progress, message=message)
+                JobRepository(session).heartbeat(
+                    self.job_id, self.attempt, progress=progress, message=message
+                )
                 session.commit()
         except Exception:  # a missed beat is not fatal; the next one may get through
             log.warning("heartbeat of job %s failed", self.job_id, exc_info=True)
@@ -125,8 +132,10 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
         repo = JobRepository(session)
         attempt = repo.claim(job_id, worker=worker_name(), stale_before=stale_before)
         if attempt is None:
-            detail = (f"no attempt finished after {settings.job_max_attempts} tries: "
-                      "the worker was lost or stopped each time")
+            detail = (
+                f"no attempt finished after {settings.job_max_attempts} tries: "
+                "the worker was lost or stopped each time"
+            )
             if repo.give_up(job_id, stale_before=stale_before, detail=detail):
                 job = repo.get(job_id)
                 if on_failure is not None and job is not None:
@@ -144,8 +153,16 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     heartbeat = _Heartbeat(rt, job_id, attempt)
     heartbeat.start()
     session = rt.sessions()
-    ctx = JobContext(job_id, snapshot[0], snapshot[1], snapshot[2], attempt, session, rt.blobs,
-                     lambda f, m: heartbeat.beat(f, m))
+    ctx = JobContext(
+        job_id,
+        snapshot[0],
+        snapshot[1],
+        snapshot[2],
+        attempt,
+        session,
+        rt.blobs,
+        lambda f, m: heartbeat.beat(f, m),
+    )
     try:
         try:
             outcome = body(ctx)
@@ -161,8 +178,13 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
                     on_failure(session, job, detail)
             outcome = JobOutcome.failed("The job crashed", detail)
         recorded = JobRepository(session).finish(
-            job_id, attempt, status=outcome.status, result=outcome.result,
-            error=outcome.error, message=outcome.message)
+            job_id,
+            attempt,
+            status=outcome.status,
+            result=outcome.result,
+            error=outcome.error,
+            message=outcome.message,
+        )
         if recorded:
             session.commit()
             return outcome.status

@@ -32,8 +32,13 @@ class JobDispatcher:
     def publish(self, job_id: str, kind: str) -> bool:
         job_kind = JOB_KINDS[kind]
         try:
-            self.celery.send_task(job_kind.task, args=[job_id], queue=job_kind.queue,
-                                  retry=True, retry_policy={"max_retries": 2})
+            self.celery.send_task(
+                job_kind.task,
+                args=[job_id],
+                queue=job_kind.queue,
+                retry=True,
+                retry_policy={"max_retries": 2},
+            )
         except Exception:
             log.warning("could not publish job %s; the sweeper will retry", job_id, exc_info=True)
             with self.session_factory() as session:

@@ -44,8 +44,11 @@ class Job(Base):
     finished_at: Mapped[datetime | None]
 
     files: Mapped[list[JobFile]] = relationship(
-        back_populates="job", cascade="all, delete-orphan", passive_deletes=True,
-        order_by="JobFile.name", lazy="selectin",
+        back_populates="job",
+        cascade="all, delete-orphan",
+        passive_deletes=True,
+        order_by="JobFile.name",
+        lazy="selectin",
     )
 
 

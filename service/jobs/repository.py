@@ -31,8 +31,9 @@ class JobRepository:
     def get(self, job_id: str) -> Job | None:
         return self.session.get(Job, job_id)
 
-    def list(self, *, scan_id: str | None, status: str | None, kind: str | None,
-             limit: int, offset: int) -> tuple[Sequence[Job], int]:
+    def page(
+        self, *, scan_id: str | None, status: str | None, kind: str | None, limit: int, offset: int
+    ) -> tuple[Sequence[Job], int]:
         query = select(Job)
         if scan_id:
             query = query.where(Job.scan_id == scan_id)
@@ -48,8 +49,10 @@ class JobRepository:
 
     def latest_for_scan(self, scan_id: str, kind: str) -> Job | None:
         return self.session.scalar(
-            select(Job).where(Job.scan_id == scan_id, Job.kind == kind)
-            .order_by(Job.created_at.desc()).limit(1)
+            select(Job)
+            .where(Job.scan_id == scan_id, Job.kind == kind)
+            .order_by(Job.created_at.desc())
+            .limit(1)
         )
 
     def claim(self, job_id: str, *, worker: str, stale_before: datetime) -> int | None:
@@ -58,9 +61,15 @@ class JobRepository:
         result = self.session.execute(
             update(Job)
             .where(Job.id == job_id, Job.attempts < Job.max_attempts, _claimable(stale_before))
-            .values(status=JobStatus.running, attempts=Job.attempts + 1, worker=worker,
-                    started_at=func.coalesce(Job.started_at, now), heartbeat_at=now,
-                    progress=0.0, message="started")
+            .values(
+                status=JobStatus.running,
+                attempts=Job.attempts + 1,
+                worker=worker,
+                started_at=func.coalesce(Job.started_at, now),
+                heartbeat_at=now,
+                progress=0.0,
+                message="started",
+            )
             .execution_options(synchronize_session=False)
         )
         if result.rowcount != 1:  # type: ignore[attr-defined]
@@ -72,14 +81,23 @@ class JobRepository:
         result = self.session.execute(
             update(Job)
             .where(Job.id == job_id, Job.attempts >= Job.max_attempts, _claimable(stale_before))
-            .values(status=JobStatus.failed, finished_at=utcnow(),
-                    error={"title": "Gave up", "detail": detail})
+            .values(
+                status=JobStatus.failed,
+                finished_at=utcnow(),
+                error={"title": "Gave up", "detail": detail},
+            )
             .execution_options(synchronize_session=False)
         )
         return result.rowcount == 1  # type: ignore[attr-defined]
 
-    def heartbeat(self, job_id: str, attempt: int, *, progress: float | None = None,
-                  message: str | None = None) -> bool:
+    def heartbeat(
+        self,
+        job_id: str,
+        attempt: int,
+        *,
+        progress: float | None = None,
+        message: str | None = None,
+    ) -> bool:
         values: dict[str, object] = {"heartbeat_at": utcnow()}
         if progress is not None:
             values["progress"] = progress
@@ -93,16 +111,29 @@ class JobRepository:
         )
         return result.rowcount == 1  # type: ignore[attr-defined]
 
-    def finish(self, job_id: str, attempt: int, *, status: JobStatus,
-               result: dict[str, object] | None = None,
-               error: dict[str, object] | None = None, message: str | None = None) -> bool:
+    def finish(
+        self,
+        job_id: str,
+        attempt: int,
+        *,
+        status: JobStatus,
+        result: dict[str, object] | None = None,
+        error: dict[str, object] | None = None,
+        message: str | None = None,
+    ) -> bool:
         """Record the outcome, fenced by the attempt number so a zombie cannot overwrite it."""
         done = self.session.execute(
             update(Job)
             .where(Job.id == job_id, Job.attempts == attempt, Job.status == JobStatus.running)
-            .values(status=status, result=result, error=error, finished_at=utcnow(),
-                    heartbeat_at=utcnow(), message=message,
-                    progress=1.0 if status == JobStatus.succeeded else Job.progress)
+            .values(
+                status=status,
+                result=result,
+                error=error,
+                finished_at=utcnow(),
+                heartbeat_at=utcnow(),
+                message=message,
+                progress=1.0 if status == JobStatus.succeeded else Job.progress,
+            )
             .execution_options(synchronize_session=False)
         )
         return done.rowcount == 1  # type: ignore[attr-defined]
@@ -110,13 +141,21 @@ class JobRepository:
     def add_file(self, job_file: JobFile) -> None:
         self.session.add(job_file)
 
-    def to_republish(self, *, stale_before: datetime, republish_before: datetime,
-                     limit: int = 500) -> Sequence[Job]:
+    def to_republish(
+        self, *, stale_before: datetime, republish_before: datetime, limit: int = 500
+    ) -> Sequence[Job]:
         """Jobs nobody is running: never published, published long ago, or with a dead worker."""
         return self.session.scalars(
-            select(Job).where(or_(
-                and_(Job.status == JobStatus.queued,
-                     or_(Job.published_at.is_(None), Job.published_at < republish_before)),
-                and_(Job.status == JobStatus.running, Job.heartbeat_at < stale_before),
-            )).order_by(Job.created_at).limit(limit)
+            select(Job)
+            .where(
+                or_(
+                    and_(
+                        Job.status == JobStatus.queued,
+                        or_(Job.published_at.is_(None), Job.published_at < republish_before),
+                    ),
+                    and_(Job.status == JobStatus.running, Job.heartbeat_at < stale_before),
+                )
+            )
+            .order_by(Job.created_at)
+            .limit(limit)
         ).all()

@@ -39,13 +39,29 @@ class JobOut(BaseModel):
         if job.scan_id:
             links["scan"] = f"/scans/{job.scan_id}"
         return cls(
-            id=job.id, kind=job.kind, status=JobStatus(job.status), progress=job.progress,
-            message=job.message, scan_id=job.scan_id, params=job.params, result=job.result,
-            error=job.error, attempts=job.attempts, created_at=job.created_at,
-            started_at=job.started_at, finished_at=job.finished_at,
-            files=[JobFileOut(name=f.name, media_type=f.media_type, size_bytes=f.size_bytes,
-                              sha256=f.sha256, href=f"/jobs/{job.id}/files/{f.name}")
-                   for f in job.files],
+            id=job.id,
+            kind=job.kind,
+            status=JobStatus(job.status),
+            progress=job.progress,
+            message=job.message,
+            scan_id=job.scan_id,
+            params=job.params,
+            result=job.result,
+            error=job.error,
+            attempts=job.attempts,
+            created_at=job.created_at,
+            started_at=job.started_at,
+            finished_at=job.finished_at,
+            files=[
+                JobFileOut(
+                    name=f.name,
+                    media_type=f.media_type,
+                    size_bytes=f.size_bytes,
+                    sha256=f.sha256,
+                    href=f"/jobs/{job.id}/files/{f.name}",
+                )
+                for f in job.files
+            ],
             links=links,
         )
 

@@ -16,19 +16,28 @@ from service.settings import Settings
 
 
 class JobService:
-    def __init__(self, session: Session, dispatcher: JobDispatcher | None, settings: Settings) -> None:
+    def __init__(
+        self, session: Session, dispatcher: JobDispatcher | None, settings: Settings
+    ) -> None:
         self.session = session
         self.jobs = JobRepository(session)
         self.dispatcher = dispatcher
         self.settings = settings
 
-    def create(self, kind: str, *, scan_id: str | None = None,
-               params: dict[str, Any] | None = None) -> Job:
+    def create(
+        self, kind: str, *, scan_id: str | None = None, params: dict[str, Any] | None = None
+    ) -> Job:
         """A queued job; it is published to the broker only once the caller commits."""
         if kind not in JOB_KINDS:
             raise ValueError(f"unknown job kind {kind!r}")
-        job = self.jobs.add(Job(kind=kind, scan_id=scan_id, params=params or {},
-                                max_attempts=self.settings.job_max_attempts))
+        job = self.jobs.add(
+            Job(
+                kind=kind,
+                scan_id=scan_id,
+                params=params or {},
+                max_attempts=self.settings.job_max_attempts,
+            )
+        )
         if self.dispatcher is not None:
             self.dispatcher.publish_after_commit(self.session, job)
         return job
@@ -46,9 +55,16 @@ class JobService:
                 return job_file
         raise NotFound(f"job {job_id} has no result file {name!r}")
 
-    def list(self, *, scan_id: str | None = None, status: str | None = None,
-             kind: str | None = None, limit: int = 50, offset: int = 0) -> tuple[Sequence[Job], int]:
-        return self.jobs.list(scan_id=scan_id, status=status, kind=kind, limit=limit, offset=offset)
+    def page(
+        self,
+        *,
+        scan_id: str | None = None,
+        status: str | None = None,
+        kind: str | None = None,
+        limit: int = 50,
+        offset: int = 0,
+    ) -> tuple[Sequence[Job], int]:
+        return self.jobs.page(scan_id=scan_id, status=status, kind=kind, limit=limit, offset=offset)
 
     def sweep(self) -> list[tuple[str, str]]:
         """Mark for republishing every job that no worker is running; the caller commits,

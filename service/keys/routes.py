@@ -7,12 +7,17 @@ from service.errors import Forbidden, Invalid, NotFound, Unauthorized, problem_r
 from service.keys.schemas import IssuedKeyOut, KeyCreate, KeyOut
 from service.keys.service import KeyService
 
-router = APIRouter(prefix="/keys", tags=["keys"],
-                   responses=problem_responses(Unauthorized, Forbidden))
+router = APIRouter(
+    prefix="/keys", tags=["keys"], responses=problem_responses(Unauthorized, Forbidden)
+)
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=IssuedKeyOut,
-             responses=problem_responses(Invalid))
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=IssuedKeyOut,
+    responses=problem_responses(Invalid),
+)
 def create_key(body: KeyCreate, session: SessionDep, _: AdminKey) -> IssuedKeyOut:
     issued = KeyService(session).issue(body.role, body.name)
     session.commit()

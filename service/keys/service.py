@@ -33,10 +33,14 @@ class KeyService:
         try:
             role = Role(role).value
         except ValueError:
-            raise Invalid(f"unknown role {role!r}; roles are {', '.join(r.value for r in Role)}") from None
+            raise Invalid(
+                f"unknown role {role!r}; roles are {', '.join(r.value for r in Role)}"
+            ) from None
         prefix = secrets.token_hex(4)
         secret = f"{KEY_PREFIX}{prefix}_{secrets.token_urlsafe(32)}"
-        key = self.keys.add(ApiKey(prefix=prefix, secret_sha256=hash_secret(secret), role=role, name=name))
+        key = self.keys.add(
+            ApiKey(prefix=prefix, secret_sha256=hash_secret(secret), role=role, name=name)
+        )
         return IssuedKey(key, secret)
 
     def authenticate(self, secret: str) -> ApiKey:

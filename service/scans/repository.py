@@ -27,8 +27,9 @@ class ScanRepository:
     def by_sha256(self, sha256: str) -> Scan | None:
         return self.session.scalar(select(Scan).where(Scan.sha256 == sha256))
 
-    def list(self, *, status: str | None, fmt: str | None, limit: int,
-             offset: int) -> tuple[Sequence[Scan], int]:
+    def page(
+        self, *, status: str | None, fmt: str | None, limit: int, offset: int
+    ) -> tuple[Sequence[Scan], int]:
         query = select(Scan)
         if status:
             query = query.where(Scan.status == status)

@@ -8,8 +8,14 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from service.deps import BlobsDep, CuratorKey, DispatcherDep, SessionDep, SettingsDep
 from service.errors import (
-    Forbidden, Invalid, InvalidMesh, NotFound, PayloadTooLarge, Unauthorized,
-    UnsupportedMediaType, problem_responses,
+    Forbidden,
+    Invalid,
+    InvalidMesh,
+    NotFound,
+    PayloadTooLarge,
+    Unauthorized,
+    UnsupportedMediaType,
+    problem_responses,
 )
 from service.jobs.schemas import JobOut
 from service.scans.models import ScanStatus
@@ -22,30 +28,62 @@ router = APIRouter(prefix="/scans", tags=["scans"])
 WRITE_ERRORS = (Unauthorized, Forbidden, NotFound)
 
 MEDIA_TYPES = {
-    "ply": "application/x-ply", "obj": "model/obj", "stl": "model/stl",
-    "off": "application/x-off", "glb": "model/gltf-binary", "gltf": "model/gltf+json",
+    "ply": "application/x-ply",
+    "obj": "model/obj",
+    "stl": "model/stl",
+    "off": "application/x-off",
+    "glb": "model/gltf-binary",
+    "gltf": "model/gltf+json",
 }
 
 
 @router.post(
-    "", status_code=status.HTTP_201_CREATED, response_model=ScanOut,
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=ScanOut,
     responses={
-        200: {"description": "These exact bytes were uploaded before: the existing scan",
-              "model": ScanOut},
-        **problem_responses(Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge,
-                            UnsupportedMediaType),
+        200: {
+            "description": "These exact bytes were uploaded before: the existing scan",
+            "model": ScanOut,
+        },
+        **problem_responses(
+            Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge, UnsupportedMediaType
+        ),
     },
-    openapi_extra={"requestBody": {"required": True, "content": {"multipart/form-data": {
-        "schema": {"type": "object", "required": ["file"], "properties": {
-            "file": {"type": "string", "format": "binary",
-                     "description": f"The scan: {', '.join(SUPPORTED_FORMATS)}"},
-            "units": {"type": "string", "enum": ["mm", "cm", "m", "in", "ft"],
-                      "description": "Length unit of the coordinates, if known"},
-        }}}}}},
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "multipart/form-data": {
+                    "schema": {
+                        "type": "object",
+                        "required": ["file"],
+                        "properties": {
+                            "file": {
+                                "type": "string",
+                                "format": "binary",
+                                "description": f"The scan: {', '.join(SUPPORTED_FORMATS)}",
+                            },
+                            "units": {
+                                "type": "string",
+                                "enum": ["mm", "cm", "m", "in", "ft"],
+                                "description": "Length unit of the coordinates, if known",
+                            },
+                        },
+                    }
+                }
+            },
+        }
+    },
 )
-async def upload_scan(request: Request, session: SessionDep, blobs: BlobsDep,
-                      settings: SettingsDep, dispatcher: DispatcherDep,
-                      _: CuratorKey) -> JSONResponse:
+async def upload_scan(
+    request: Request,
+    session: SessionDep,
+    blobs: BlobsDep,
+    settings: SettingsDep,
+    dispatcher: DispatcherDep,
+    _: CuratorKey,
+) -> JSONResponse:
     """Upload a scan. It is stored at once and ingested in the background; poll the scan
     (or its ingest job) until `status` is `ready` or `rejected`."""
     received = await receive_upload(request, blobs, settings.max_upload_bytes)
@@ -53,19 +91,26 @@ async def upload_scan(request: Request, session: SessionDep, blobs: BlobsDep,
     registered = await run_in_threadpool(service.register_upload, received)
     job_id = registered.ingest_job.id if registered.ingest_job else None
     body = ScanOut.of(registered.scan, ingest_job_id=job_id).model_dump(mode="json")
-    return JSONResponse(body, status_code=201 if registered.created else 200,
-                        headers={"Location": f"/scans/{registered.scan.id}"})
+    return JSONResponse(
+        body,
+        status_code=201 if registered.created else 200,
+        headers={"Location": f"/scans/{registered.scan.id}"},
+    )
 
 
 @router.get("", response_model=ScanPage)
 def list_scans(
-    session: SessionDep, blobs: BlobsDep, settings: SettingsDep,
+    session: SessionDep,
+    blobs: BlobsDep,
+    settings: SettingsDep,
     status: ScanStatus | None = None,
     format: Annotated[str | None, Query(pattern="^(" + "|".join(SUPPORTED_FORMATS) + ")$")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50, offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0)] = 0,
 ) -> ScanPage:
-    rows, total = ScanService(session, blobs, settings, None).list(
-        status=status, fmt=format, limit=limit, offset=offset)
+    rows, total = ScanService(session, blobs, settings, None).page(
+        status=status, fmt=format, limit=limit, offset=offset
+    )
     return ScanPage(items=[ScanOut.of(s) for s in rows], total=total, limit=limit, offset=offset)
 
 
@@ -75,34 +120,57 @@ def get_scan(scan_id: str, session: SessionDep, blobs: BlobsDep, settings: Setti
     return ScanOut.of(scan, ingest_job_id=job.id if job else None)
 
 
-@router.get("/{scan_id}/file", response_class=FileResponse,
-            responses={206: {"description": "Part of the file (Range request)"},
-                       **problem_responses(NotFound)})
-def get_scan_file(scan_id: str, session: SessionDep, blobs: BlobsDep,
-                  settings: SettingsDep) -> FileResponse:
+@router.get(
+    "/{scan_id}/file",
+    response_class=FileResponse,
+    responses={
+        206: {"description": "Part of the file (Range request)"},
+        **problem_responses(NotFound),
+    },
+)
+def get_scan_file(
+    scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep
+) -> FileResponse:
     """The original bytes as uploaded. Supports `Range` requests."""
     scan = ScanService(session, blobs, settings, None).get(scan_id)
     path = blobs.path(scan.sha256)
     if not path.is_file():
         raise NotFound(f"the file of scan {scan_id} is missing from the blob store")
-    return FileResponse(path, media_type=MEDIA_TYPES.get(scan.format, "application/octet-stream"),
-                        filename=scan.filename, headers={"ETag": f'"{scan.sha256}"'})
+    return FileResponse(
+        path,
+        media_type=MEDIA_TYPES.get(scan.format, "application/octet-stream"),
+        filename=scan.filename,
+        headers={"ETag": f'"{scan.sha256}"'},
+    )
 
 
-@router.post("/{scan_id}/ingest", status_code=status.HTTP_202_ACCEPTED, response_model=JobOut,
-             responses=problem_responses(*WRITE_ERRORS))
-def reingest_scan(scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep,
-                  dispatcher: DispatcherDep, _: CuratorKey, response: Response) -> JobOut:
+@router.post(
+    "/{scan_id}/ingest",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=JobOut,
+    responses=problem_responses(*WRITE_ERRORS),
+)
+def reingest_scan(
+    scan_id: str,
+    session: SessionDep,
+    blobs: BlobsDep,
+    settings: SettingsDep,
+    dispatcher: DispatcherDep,
+    _: CuratorKey,
+    response: Response,
+) -> JobOut:
     """Run ingest again (e.g. after a `failed` ingest). Returns the job."""
     job = ScanService(session, blobs, settings, dispatcher).reingest(scan_id)
     response.headers["Location"] = f"/jobs/{job.id}"
     return JobOut.of(job)
 
 
-@router.delete("/{scan_id}", status_code=status.HTTP_204_NO_CONTENT,
-               responses=problem_responses(*WRITE_ERRORS))
-def delete_scan(scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep,
-                _: CuratorKey) -> Response:
+@router.delete(
+    "/{scan_id}", status_code=status.HTTP_204_NO_CONTENT, responses=problem_responses(*WRITE_ERRORS)
+)
+def delete_scan(
+    scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep, _: CuratorKey
+) -> Response:
     """Delete the scan, its jobs and their files."""
     ScanService(session, blobs, settings, None).delete(scan_id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

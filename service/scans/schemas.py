@@ -41,14 +41,27 @@ class ScanOut(BaseModel):
         if ingest_job_id:
             links["ingest_job"] = f"/jobs/{ingest_job_id}"
         return cls(
-            id=scan.id, filename=scan.filename, format=scan.format, size_bytes=scan.size_bytes,
-            sha256=scan.sha256, status=ScanStatus(scan.status), reason=scan.reason,
-            declared_units=scan.declared_units, vertex_count=scan.vertex_count,
-            face_count=scan.face_count, bbox_min=scan.bbox_min, bbox_max=scan.bbox_max,
-            surface_area=scan.surface_area, is_watertight=scan.is_watertight,
-            component_count=scan.component_count, has_vertex_colors=scan.has_vertex_colors,
-            units=scan.units, mesh_report=scan.mesh_report, created_at=scan.created_at,
-            ingested_at=scan.ingested_at, links=links,
+            id=scan.id,
+            filename=scan.filename,
+            format=scan.format,
+            size_bytes=scan.size_bytes,
+            sha256=scan.sha256,
+            status=ScanStatus(scan.status),
+            reason=scan.reason,
+            declared_units=scan.declared_units,
+            vertex_count=scan.vertex_count,
+            face_count=scan.face_count,
+            bbox_min=scan.bbox_min,
+            bbox_max=scan.bbox_max,
+            surface_area=scan.surface_area,
+            is_watertight=scan.is_watertight,
+            component_count=scan.component_count,
+            has_vertex_colors=scan.has_vertex_colors,
+            units=scan.units,
+            mesh_report=scan.mesh_report,
+            created_at=scan.created_at,
+            ingested_at=scan.ingested_at,
+            links=links,
         )
 
 

@@ -19,7 +19,12 @@ from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
 from service.scans.upload import ReceivedUpload
 from service.settings import Settings
-from workers.geometry.mesh_io import MeshFormatError, UnsupportedFormatError, format_from_filename, sniff
+from workers.geometry.mesh_io import (
+    MeshFormatError,
+    UnsupportedFormatError,
+    format_from_filename,
+    sniff,
+)
 
 log = logging.getLogger(__name__)
 KNOWN_UNITS = ("mm", "cm", "m", "in", "ft")
@@ -32,8 +37,13 @@ class Registered(NamedTuple):
 
 
 class ScanService:
-    def __init__(self, session: Session, blobs: BlobStore, settings: Settings,
-                 dispatcher: JobDispatcher | None) -> None:
+    def __init__(
+        self,
+        session: Session,
+        blobs: BlobStore,
+        settings: Settings,
+        dispatcher: JobDispatcher | None,
+    ) -> None:
         self.session = session
         self.scans = ScanRepository(session)
         self.blobs = blobs
@@ -66,10 +76,16 @@ class ScanService:
                 return Registered(existing, False, self._ingest_job(existing))
             blob_is_new = staged.commit()
             try:
-                scan = self.scans.add(Scan(
-                    sha256=staged.sha256, filename=upload.filename, format=fmt,
-                    size_bytes=staged.size, declared_units=units, status=ScanStatus.pending,
-                ))
+                scan = self.scans.add(
+                    Scan(
+                        sha256=staged.sha256,
+                        filename=upload.filename,
+                        format=fmt,
+                        size_bytes=staged.size,
+                        declared_units=units,
+                        status=ScanStatus.pending,
+                    )
+                )
                 job = self.jobs.create(INGEST.name, scan_id=scan.id)
                 self.session.commit()
             except IntegrityError:
@@ -101,9 +117,10 @@ class ScanService:
         scan = self.get(scan_id)
         return scan, self._ingest_job(scan)
 
-    def list(self, *, status: str | None, fmt: str | None, limit: int,
-             offset: int) -> tuple[Sequence[Scan], int]:
-        return self.scans.list(status=status, fmt=fmt, limit=limit, offset=offset)
+    def page(
+        self, *, status: str | None, fmt: str | None, limit: int, offset: int
+    ) -> tuple[Sequence[Scan], int]:
+        return self.scans.page(status=status, fmt=fmt, limit=limit, offset=offset)
 
     def reingest(self, scan_id: str) -> Job:
         """Queue a fresh ingest, or return the one already waiting or running. Commits."""
@@ -122,7 +139,12 @@ class ScanService:
         hashes = self.scans.blob_hashes_of(scan)
         self.scans.delete(scan)
         orphans = hashes - self.scans.hashes_in_use(hashes)
+
         # Blobs go only after the rows are gone for good; a crash in between leaves an
         # unreferenced blob (harmless, collectable), never a row pointing at nothing.
-        after_commit(self.session, lambda: [self.blobs.delete(h) for h in orphans])
+        def delete_orphans() -> None:
+            for sha in orphans:
+                self.blobs.delete(sha)
+
+        after_commit(self.session, delete_orphans)
         self.session.commit()

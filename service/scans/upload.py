@@ -30,8 +30,10 @@ def check_filename(raw: str) -> str:
     if not name:
         raise Invalid("the file part has an empty filename")
     if "/" in name or "\\" in name or name in {".", ".."} or _CONTROL.search(name):
-        raise Invalid(f"the filename {raw!r} must be a plain file name, without '/', '\\', '..' "
-                      "or control characters")
+        raise Invalid(
+            f"the filename {raw!r} must be a plain file name, without '/', '\\', '..' "
+            "or control characters"
+        )
     if len(name.encode()) > 255:
         raise Invalid("the filename is longer than 255 bytes")
     return name
@@ -87,13 +89,17 @@ class _Receiver:
     def part_data(self, data: bytes, start: int, end: int) -> None:
         if self._part_name == FILE_FIELD and self.staged is not None:
             if self.staged.size + (end - start) > self.max_bytes:
-                raise PayloadTooLarge(f"the file is larger than the limit of {self.max_bytes} bytes",
-                                      limit_bytes=self.max_bytes)
+                raise PayloadTooLarge(
+                    f"the file is larger than the limit of {self.max_bytes} bytes",
+                    limit_bytes=self.max_bytes,
+                )
             self.staged.write(memoryview(data)[start:end])
         elif self._text is not None:
             self._text += data[start:end]
             if len(self._text) > MAX_TEXT_FIELD_BYTES:
-                raise Invalid(f"form field {self._part_name!r} is longer than {MAX_TEXT_FIELD_BYTES} bytes")
+                raise Invalid(
+                    f"form field {self._part_name!r} is longer than {MAX_TEXT_FIELD_BYTES} bytes"
+                )
 
     def part_end(self) -> None:
         if self._text is not None and self._part_name is not None:
@@ -112,8 +118,9 @@ async def receive_upload(request: Request, store: BlobStore, max_bytes: int) -> 
         raise UnsupportedMediaType("upload the scan as multipart/form-data with a 'file' part")
     declared = request.headers.get("content-length")
     if declared and declared.isdigit() and int(declared) > max_bytes + MAX_TEXT_FIELD_BYTES:
-        raise PayloadTooLarge(f"the upload is larger than the limit of {max_bytes} bytes",
-                              limit_bytes=max_bytes)
+        raise PayloadTooLarge(
+            f"the upload is larger than the limit of {max_bytes} bytes", limit_bytes=max_bytes
+        )
     receiver = _Receiver(store, max_bytes)
     parser = MultipartParser(options[b"boundary"], receiver.callbacks())  # type: ignore[arg-type]
     try:

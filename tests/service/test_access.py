@@ -15,8 +15,12 @@ MISSING = "00000000-0000-0000-0000-000000000000"
 
 # Every route of the API, classified by hand: a new route fails this test until it is listed.
 PUBLIC_READS = {
-    ("GET", "/health"), ("GET", "/scans"), ("GET", "/scans/{scan_id}"),
-    ("GET", "/scans/{scan_id}/file"), ("GET", "/jobs"), ("GET", "/jobs/{job_id}"),
+    ("GET", "/health"),
+    ("GET", "/scans"),
+    ("GET", "/scans/{scan_id}"),
+    ("GET", "/scans/{scan_id}/file"),
+    ("GET", "/jobs"),
+    ("GET", "/jobs/{job_id}"),
     ("GET", "/jobs/{job_id}/files/{name}"),
 }
 PROTECTED = {
@@ -60,8 +64,9 @@ def _call(client: TestClient, method: str, path: str, headers: dict[str, str]) -
 
 
 @pytest.mark.parametrize(("method", "path"), sorted(PROTECTED))
-def test_protected_route_by_role(client: TestClient, auth: Callable[[str], dict[str, str]],
-                                 method: str, path: str) -> None:
+def test_protected_route_by_role(
+    client: TestClient, auth: Callable[[str], dict[str, str]], method: str, path: str
+) -> None:
     permission = PROTECTED[(method, path)]
     assert _call(client, method, path, {}) == 401
     assert _call(client, method, path, {"Authorization": "Bearer hk_nope_nope"}) == 401
@@ -98,13 +103,16 @@ def test_revoked_key_is_refused(client: TestClient, auth: Callable[[str], dict[s
     assert client.delete(f"/scans/{MISSING}", headers=curator).status_code == 401
 
 
-def test_keys_are_stored_hashed(client: TestClient, auth: Callable[[str], dict[str, str]],
-                                session_factory) -> None:  # type: ignore[no-untyped-def]
+def test_keys_are_stored_hashed(
+    client: TestClient, auth: Callable[[str], dict[str, str]], session_factory
+) -> None:  # type: ignore[no-untyped-def]
     from sqlalchemy import select
 
     from service.keys.models import ApiKey
 
-    secret = client.post("/keys", headers=auth("admin"), json={"role": "researcher"}).json()["secret"]
+    secret = client.post("/keys", headers=auth("admin"), json={"role": "researcher"}).json()[
+        "secret"
+    ]
     with session_factory() as session:
         stored = session.scalars(select(ApiKey.secret_sha256)).all()
     assert secret not in stored and all(len(h) == 64 for h in stored)

@@ -10,22 +10,39 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
-from tests.support import meshes
 from tests.service.test_scans import upload, wait_ingested
+from tests.support import meshes
 
 REFUSED_AT_UPLOAD: dict[str, tuple[Callable[[Path], Path], str, int, str]] = {
     # case: (writer, upload name, status, fragment of the detail)
     "empty file": (meshes.write_empty_file, "empty.ply", 422, "empty"),
     "truncated binary PLY": (meshes.write_truncated_binary_ply, "cut.ply", 422, "truncated"),
-    "10^12 vertices announced": (lambda p: meshes.write_ply_header_with_vertex_count(p, 10**12),
-                                 "huge.ply", 422, "1,000,000,000,000 vertices"),
+    "10^12 vertices announced": (
+        lambda p: meshes.write_ply_header_with_vertex_count(p, 10**12),
+        "huge.ply",
+        422,
+        "1,000,000,000,000 vertices",
+    ),
     "PNG renamed .ply": (meshes.write_png_renamed_ply, "photo.ply", 422, "PNG"),
-    "unknown extension": (lambda p: meshes.write_ply(p, *meshes.box_mesh()), "box.xyz", 415, ".ply"),
+    "unknown extension": (
+        lambda p: meshes.write_ply(p, *meshes.box_mesh()),
+        "box.xyz",
+        415,
+        ".ply",
+    ),
     "no extension": (lambda p: meshes.write_ply(p, *meshes.box_mesh()), "box", 415, ".ply"),
-    "path in filename": (lambda p: meshes.write_ply(p, *meshes.box_mesh()), "../../etc/box.ply",
-                         422, "plain file name"),
-    "backslash path": (lambda p: meshes.write_ply(p, *meshes.box_mesh()), "..\\box.ply", 422,
-                       "plain file name"),
+    "path in filename": (
+        lambda p: meshes.write_ply(p, *meshes.box_mesh()),
+        "../../etc/box.ply",
+        422,
+        "plain file name",
+    ),
+    "backslash path": (
+        lambda p: meshes.write_ply(p, *meshes.box_mesh()),
+        "..\\box.ply",
+        422,
+        "plain file name",
+    ),
     "GLB with bad magic": (meshes.write_glb_with_bad_magic, "bad.glb", 422, "glTF"),
     "point cloud": (meshes.write_point_cloud_ply, "points.ply", 422, "no faces"),
     "STL of the wrong size": (meshes.write_stl_with_wrong_size, "short.stl", 422, "STL"),
@@ -33,7 +50,11 @@ REFUSED_AT_UPLOAD: dict[str, tuple[Callable[[Path], Path], str, int, str]] = {
 
 REJECTED_BY_INGEST: dict[str, tuple[Callable[[Path], Path], str, str]] = {
     "NaN/Inf coordinates": (meshes.write_ply_with_nan, "nan.ply", "NaN"),
-    "face index past the vertex list": (meshes.write_ply_with_face_index_past_end, "past.ply", "99"),
+    "face index past the vertex list": (
+        meshes.write_ply_with_face_index_past_end,
+        "past.ply",
+        "99",
+    ),
     "GLB with no mesh": (meshes.write_glb_without_mesh, "empty.glb", "no triangle mesh"),
     "OBJ index past end": (meshes.write_obj_with_index_past_end, "past.obj", "42"),
 }
@@ -84,14 +105,23 @@ def test_upload_over_the_limit_is_413_while_streaming(settings, auth, blob_files
         assert blob_files() == [] and _rows(client) == (0, 0)
 
 
-@pytest.mark.parametrize("request_kwargs", [
-    {"content": b"not multipart", "headers": {"Content-Type": "text/plain"}},
-    {"content": b"--x\r\nbroken", "headers": {"Content-Type": "multipart/form-data; boundary=x"}},
-    {"files": {"other": ("a.ply", b"ply\n")}},
-    {"files": [("file", ("a.ply", b"ply\n")), ("file", ("b.ply", b"ply\n"))]},
-    {"data": {"units": "furlong"}, "files": {"file": ("box.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")}},
-    {"content": b"", "headers": {"Content-Type": "multipart/form-data"}},
-])
+@pytest.mark.parametrize(
+    "request_kwargs",
+    [
+        {"content": b"not multipart", "headers": {"Content-Type": "text/plain"}},
+        {
+            "content": b"--x\r\nbroken",
+            "headers": {"Content-Type": "multipart/form-data; boundary=x"},
+        },
+        {"files": {"other": ("a.ply", b"ply\n")}},
+        {"files": [("file", ("a.ply", b"ply\n")), ("file", ("b.ply", b"ply\n"))]},
+        {
+            "data": {"units": "furlong"},
+            "files": {"file": ("box.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")},
+        },
+        {"content": b"", "headers": {"Content-Type": "multipart/form-data"}},
+    ],
+)
 def test_malformed_requests_are_4xx(client, auth, blob_files, request_kwargs) -> None:  # type: ignore[no-untyped-def]
     headers = {**auth("curator"), **request_kwargs.pop("headers", {})}
     response = client.post("/scans", headers=headers, **request_kwargs)

@@ -17,8 +17,12 @@ Auth = Callable[[str], dict[str, str]]
 
 def upload(client: TestClient, auth: Auth, path: Path, name: str | None = None, **fields: str):
     with open(path, "rb") as f:
-        return client.post("/scans", headers=auth("curator"), data=fields,
-                           files={"file": (name or path.name, f, "application/octet-stream")})
+        return client.post(
+            "/scans",
+            headers=auth("curator"),
+            data=fields,
+            files={"file": (name or path.name, f, "application/octet-stream")},
+        )
 
 
 def wait_ingested(client: TestClient, scan_id: str) -> dict:  # type: ignore[type-arg]
@@ -34,7 +38,9 @@ def _box_files(tmp_path: Path) -> dict[str, Path]:
     colors = meshes.vertex_colors_for(vertices)
     return {
         "ply-binary": meshes.write_ply(tmp_path / "box.ply", vertices, faces, colors),
-        "ply-ascii": meshes.write_ply(tmp_path / "box-ascii.ply", vertices, faces, colors, binary=False),
+        "ply-ascii": meshes.write_ply(
+            tmp_path / "box-ascii.ply", vertices, faces, colors, binary=False
+        ),
         "obj": meshes.write_obj(tmp_path / "box.obj", vertices, faces),
         "stl-binary": meshes.write_stl(tmp_path / "box.stl", vertices, faces),
         "stl-ascii": meshes.write_stl(tmp_path / "box-ascii.stl", vertices, faces, binary=False),
@@ -43,8 +49,9 @@ def _box_files(tmp_path: Path) -> dict[str, Path]:
     }
 
 
-@pytest.mark.parametrize("kind", ["ply-binary", "ply-ascii", "obj", "stl-binary", "stl-ascii",
-                                  "off", "glb"])
+@pytest.mark.parametrize(
+    "kind", ["ply-binary", "ply-ascii", "obj", "stl-binary", "stl-ascii", "off", "glb"]
+)
 def test_every_format_round_trips_to_ready(client, auth, worker, tmp_path, kind) -> None:  # type: ignore[no-untyped-def]
     path = _box_files(tmp_path)[kind]
     vertices, faces = meshes.box_mesh()
@@ -111,11 +118,14 @@ def test_listing_filters_and_pages(client, auth, tmp_path) -> None:  # type: ign
         assert upload(client, auth, files[kind]).status_code == 201
     assert client.get("/scans", params={"format": "ply"}).json()["total"] == 2
     assert client.get("/scans", params={"format": "obj"}).json()["total"] == 1
-    by_status = {status: client.get("/scans", params={"status": status}).json()
-                 for status in ("pending", "ready", "rejected", "failed")}
+    by_status = {
+        status: client.get("/scans", params={"status": status}).json()
+        for status in ("pending", "ready", "rejected", "failed")
+    }
     assert sum(page["total"] for page in by_status.values()) == 3  # a worker may be ingesting
-    assert all(item["status"] == status for status, page in by_status.items()
-               for item in page["items"])
+    assert all(
+        item["status"] == status for status, page in by_status.items() for item in page["items"]
+    )
     page = client.get("/scans", params={"limit": 2, "offset": 2}).json()
     assert (page["total"], len(page["items"])) == (3, 1)
     bad = client.get("/scans", params={"format": "exe"})
@@ -142,6 +152,8 @@ def test_reingest_returns_a_job_location(client, auth, worker, tmp_path) -> None
     assert response.status_code == 202
     job_id = response.json()["id"]
     assert response.headers["location"] == f"/jobs/{job_id}"
-    wait_for(lambda: client.get(f"/jobs/{job_id}").json()["status"] == "succeeded", what="re-ingest")
+    wait_for(
+        lambda: client.get(f"/jobs/{job_id}").json()["status"] == "succeeded", what="re-ingest"
+    )
     assert client.get(f"/scans/{scan_id}").json()["status"] == "ready"
     assert client.get("/jobs", params={"scan_id": scan_id}).json()["total"] == 2

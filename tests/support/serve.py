@@ -16,8 +16,12 @@ import httpx
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
-def wait_for(predicate: Callable[[], object], timeout: float = 60.0, interval: float = 0.1,
-             what: str = "condition") -> object:
+def wait_for(
+    predicate: Callable[[], object],
+    timeout: float = 60.0,
+    interval: float = 0.1,
+    what: str = "condition",
+) -> object:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()
@@ -40,13 +44,21 @@ class Serve:
         self.port = _free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         clean = {k: v for k, v in os.environ.items() if not k.startswith("HERITAGE_")}
-        self.env = {**clean, "PYTHONPATH": str(REPO_ROOT), "HERITAGE_DATA_DIR": str(data_dir),
-                    "HERITAGE_JOB_SWEEP_SECONDS": "0.5", **env}
+        self.env = {
+            **clean,
+            "PYTHONPATH": str(REPO_ROOT),
+            "HERITAGE_DATA_DIR": str(data_dir),
+            "HERITAGE_JOB_SWEEP_SECONDS": "0.5",
+            **env,
+        }
         self.log_path = log
         self._log = open(log, "ab")  # noqa: SIM115
         self.process = subprocess.Popen(
             [sys.executable, "-m", "service.cli", "serve", "--port", str(self.port)],
-            cwd=REPO_ROOT, env=self.env, stdout=self._log, stderr=subprocess.STDOUT,
+            cwd=REPO_ROOT,
+            env=self.env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
             start_new_session=True,
         )
         wait_for(self._healthy, timeout=60, what=f"serve on {self.url}")
@@ -61,8 +73,14 @@ class Serve:
 
     def key(self, role: str) -> dict[str, str]:
         """A new key from the CLI, as an Authorization header."""
-        out = subprocess.run([sys.executable, "-m", "service.cli", "keys", "create", "--role", role],
-                             env=self.env, capture_output=True, text=True, check=True, cwd=REPO_ROOT)
+        out = subprocess.run(
+            [sys.executable, "-m", "service.cli", "keys", "create", "--role", role],
+            env=self.env,
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=REPO_ROOT,
+        )
         return {"Authorization": f"Bearer {out.stdout.strip()}"}
 
     def stop(self) -> None:

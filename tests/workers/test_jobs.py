@@ -11,15 +11,16 @@ from service.db import utcnow
 from service.jobs.models import Job, JobStatus
 from service.jobs.repository import JobRepository
 from service.jobs.service import JobService
-from tests.support.serve import wait_for
 from tests.support.jobs import WAIT_FOR_FILE
+from tests.support.serve import wait_for
 
 
 def _create_wait_job(client: TestClient, release: Path, **params: object) -> str:
     state = client.app.state  # type: ignore[attr-defined]
     with state.session_factory() as session:
         job = JobService(session, state.dispatcher, state.settings).create(
-            WAIT_FOR_FILE.name, params={"release_file": str(release), **params})
+            WAIT_FOR_FILE.name, params={"release_file": str(release), **params}
+        )
         session.commit()  # the message goes out only now
         return job.id
 
@@ -34,8 +35,10 @@ def test_job_runs_on_a_real_worker_and_its_file_downloads(client, start_worker, 
     start_worker(WAIT_FOR_FILE.queue)
     release = tmp_path / "release"
     job_id = _create_wait_job(client, release)
-    wait_for(lambda: _job(client, job_id)["message"] == "waiting for the release file",
-             what="progress message")
+    wait_for(
+        lambda: _job(client, job_id)["message"] == "waiting for the release file",
+        what="progress message",
+    )
     running = _job(client, job_id)
     assert running["status"] == "running" and running["started_at"]
     release.write_bytes(b"hello plaster")
@@ -110,14 +113,16 @@ def test_nothing_is_published_before_commit_or_after_rollback(client, tmp_path) 
     try:
         with state.session_factory() as session:
             job = JobService(session, state.dispatcher, state.settings).create(
-                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")}
+            )
             session.flush()
             assert published == []
             session.rollback()
         assert published == []
         with state.session_factory() as session:
             job = JobService(session, state.dispatcher, state.settings).create(
-                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+                WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")}
+            )
             assert published == []
             session.commit()
         assert published == [job.id]
@@ -129,7 +134,8 @@ def test_unpublished_jobs_are_swept(client, tmp_path) -> None:  # type: ignore[n
     state = client.app.state  # type: ignore[attr-defined]
     with state.session_factory() as session:
         job = JobService(session, None, state.settings).create(
-            WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")})
+            WAIT_FOR_FILE.name, params={"release_file": str(tmp_path / "r")}
+        )
         session.commit()  # no dispatcher: as if the broker had been down
         job_id = job.id
     assert state.sweeper.sweep_once() == 1

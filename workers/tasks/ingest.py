@@ -34,15 +34,24 @@ def ingest_scan(ctx: JobContext) -> JobOutcome:
     scan.component_count = stats.component_count
     scan.has_vertex_colors = mesh.vertex_colors is not None
     scan.units = scan.declared_units or mesh.units
-    report = {**stats._asdict(), "notes": list(mesh.notes), "units": scan.units,
-              "units_source": "declared at upload" if scan.declared_units else
-              ("read from the file" if mesh.units else "unknown")}
+    report = {
+        **stats._asdict(),
+        "notes": list(mesh.notes),
+        "units": scan.units,
+        "units_source": "declared at upload"
+        if scan.declared_units
+        else ("read from the file" if mesh.units else "unknown"),
+    }
     scan.mesh_report = report
     scan.status, scan.reason, scan.ingested_at = ScanStatus.ready, None, utcnow()
     ctx.save_json("mesh-report.json", report)
     return JobOutcome.succeeded(
-        {"scan_id": scan.id, "status": scan.status, "vertex_count": stats.vertex_count,
-         "face_count": stats.face_count},
+        {
+            "scan_id": scan.id,
+            "status": scan.status,
+            "vertex_count": stats.vertex_count,
+            "face_count": stats.face_count,
+        },
         message=f"ready: {stats.vertex_count:,} vertices, {stats.face_count:,} faces",
     )
 
