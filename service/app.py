@@ -3,6 +3,7 @@ so importing this module connects to nothing."""
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
 from collections.abc import AsyncIterator
@@ -22,6 +23,7 @@ from service.jobs.service import JobService
 from service.keys.routes import router as keys_router
 from service.scans.routes import router as scans_router
 from service.settings import Settings, get_settings
+from service.timing import ServerTimingMiddleware
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +77,9 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         app.state.sweeper = JobSweeper(app)
         if sweep_jobs:
             app.state.sweeper.start()
+        # Everything imported so far lives as long as the process: keep it out of the cyclic
+        # collector, whose full passes over it otherwise stall requests for tens of ms.
+        gc.freeze()
         try:
             yield
         finally:
@@ -88,6 +93,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         summary="Scans of architectural ornament: upload, describe, analyse, fabricate.",
         lifespan=lifespan,
     )
+    app.add_middleware(ServerTimingMiddleware)
     install_problem_handlers(app)
     app.include_router(scans_router)
     app.include_router(jobs_router)

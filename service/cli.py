@@ -67,6 +67,8 @@ def _worker(args: argparse.Namespace) -> int:
     from workers.celery_app import app
 
     settings = get_settings()
+    if settings.worker_nice:
+        os.nice(settings.worker_nice)  # inherited by the pool processes
     argv = [
         "worker",
         f"--loglevel={args.log_level}",

@@ -17,15 +17,16 @@ from service.keys.service import KeyService
 from service.settings import Settings
 
 
-def _settings(request: Request) -> Settings:
+# Cheap dependencies are async: a sync one costs a thread-pool hop per request.
+async def _settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def _blobs(request: Request) -> BlobStore:
+async def _blobs(request: Request) -> BlobStore:
     return request.app.state.blobs
 
 
-def _dispatcher(request: Request) -> JobDispatcher:
+async def _dispatcher(request: Request) -> JobDispatcher:
     return request.app.state.dispatcher
 
 

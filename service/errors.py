@@ -8,6 +8,8 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
@@ -142,6 +144,20 @@ def install_problem_handlers(app: FastAPI) -> None:
             instance=request.url.path,
         )
         return problem_response(body, getattr(exc, "headers", None))
+
+    @app.exception_handler(SQLAlchemyTimeout)
+    @app.exception_handler(OperationalError)
+    async def _database_unavailable(request: Request, exc: Exception) -> JSONResponse:
+        # Overload (no free connection) or a database that is down: retryable, not a bug.
+        log.warning("database unavailable on %s %s: %s", request.method, request.url.path, exc)
+        body = problem(
+            503,
+            ServiceUnavailable.title,
+            "the database is busy or unreachable; retry shortly",
+            type_slug=ServiceUnavailable.type_slug,
+            instance=request.url.path,
+        )
+        return problem_response(body, {"Retry-After": "5"})
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

@@ -32,6 +32,12 @@ class Settings(BaseSettings):
         description="Start a worker as a child of `heritage serve` (default: if broker embedded)",
     )
     worker_concurrency: int = Field(default=1, ge=1, le=64)
+    worker_nice: int = Field(
+        default=10,
+        ge=0,
+        le=19,
+        description="CPU niceness of workers, so analysis yields to the API on a shared machine",
+    )
 
     max_upload_bytes: int = Field(default=4 * GiB, ge=1)
 
