@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -88,11 +89,14 @@ def test_real_scans_ingest_with_exact_counts(client, auth, worker) -> None:  # t
 def test_identical_bytes_give_back_the_same_scan(client, auth, blob_files, tmp_path) -> None:  # type: ignore[no-untyped-def]
     path = _box_files(tmp_path)["ply-binary"]
     first = upload(client, auth, path)
-    files_after_first = blob_files()
     second = upload(client, auth, path, name="renamed.ply")
     assert (first.status_code, second.status_code) == (201, 200)
     assert second.json()["id"] == first.json()["id"]
-    assert blob_files() == files_after_first  # no second copy
+    sha = first.json()["sha256"]
+    assert sha == hashlib.sha256(path.read_bytes()).hexdigest()
+    # one stored copy (a worker may meanwhile have added the ingest report), nothing staged
+    assert [p.name for p in blob_files() if p.read_bytes() == path.read_bytes()] == [sha]
+    assert not any("staging" in p.parts for p in blob_files())
     assert client.get("/scans").json()["total"] == 1
     assert client.get("/jobs", params={"kind": "ingest"}).json()["total"] == 1
 

@@ -37,9 +37,12 @@ import struct
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple, TypeAlias, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "SNIFF_HEAD_BYTES",
@@ -246,6 +249,9 @@ def load_mesh(path: str | os.PathLike, fmt: str) -> LoadedMesh:
 
 # --------------------------------------------------------------------------- shared helpers
 
+#: What a loader reads: the memory-mapped file, or ``b""`` for an empty file.
+_FileData: TypeAlias = bytes | mmap.mmap
+
 
 def _checked_format(fmt: str) -> str:
     if not isinstance(fmt, str) or fmt.lower() not in SUPPORTED_FORMATS:
@@ -402,6 +408,7 @@ def _fan_triangulate(flat: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, 
     if counts.size == 0:
         return np.empty((0, 3), dtype=np.int64), []
     first = int(counts[0])
+    triangles: np.ndarray
     if (counts == first).all():
         polygons = flat.reshape(-1, first)
         if first == 3:
@@ -533,6 +540,7 @@ def _tokens_per_line(buf: np.ndarray, newline_positions: np.ndarray) -> np.ndarr
 
 def _parse_numbers(text: bytes, dtype: type, expected: int, what: str) -> np.ndarray:
     """Parse whitespace-separated numbers with numpy's C parser, failing loudly."""
+    values: np.ndarray | None
     try:
         with warnings.catch_warnings():
             # numpy only warns (DeprecationWarning) when it stops at an unparsable token
@@ -566,7 +574,13 @@ _PLY_TYPES = {
     "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
     "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }  # fmt: skip
-_PLY_ENCODINGS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+#: Byte order of binary PLY data, in numpy's and struct's notation.
+_ByteOrder: TypeAlias = Literal["<", ">"]
+_PLY_ENCODINGS: dict[str, _ByteOrder | None] = {
+    "ascii": None,
+    "binary_little_endian": "<",
+    "binary_big_endian": ">",
+}
 _PLY_FACE_INDEX_NAMES = ("vertex_indices", "vertex_index")
 _PLY_COLOR_NAMES = (
     ("red", "green", "blue", "alpha"),
@@ -601,7 +615,7 @@ class _PlyElement:
 
 @dataclass(frozen=True)
 class _PlyHeader:
-    byte_order: str | None  # "<" or ">" for binary, None for ascii
+    byte_order: _ByteOrder | None  # "<" or ">" for binary, None for ascii
     elements: tuple[_PlyElement, ...]
     comments: tuple[str, ...]
     data_offset: int
@@ -629,7 +643,7 @@ def _parse_ply_header(head: bytes, file_size: int) -> _PlyHeader:
         )
     end = _find_ply_header_end(head, file_size)
     lines = head[:end].decode("ascii", errors="replace").splitlines()
-    byte_order: str | None = None
+    byte_order: _ByteOrder | None = None
     saw_format = False
     elements: list[tuple[str, int, list[_PlyProperty]]] = []
     comments: list[str] = []
@@ -755,7 +769,7 @@ def _ply_min_record_size(element: _PlyElement, binary: bool) -> int:
         min_items = 3 if element.name == "face" and prop.name in _PLY_FACE_INDEX_NAMES else 0
         if binary:
             size += prop.value_type.itemsize * (min_items if prop.is_list else 1)
-            size += prop.count_type.itemsize if prop.is_list else 0
+            size += prop.count_type.itemsize if prop.count_type is not None else 0
         else:
             size += 2 * ((1 + min_items) if prop.is_list else 1)  # digit + separator
     return size
@@ -809,7 +823,7 @@ def _sniff_ply(head: bytes, size: int) -> None:
     _parse_ply_header(head, size)
 
 
-def _load_ply(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_ply(data: _FileData) -> LoadedMesh:
     header = _parse_ply_header(data[:SNIFF_HEAD_BYTES], len(data))
     if header.byte_order is None:
         columns = _read_ply_ascii(data, header)
@@ -817,6 +831,8 @@ def _load_ply(data: bytes | mmap.mmap) -> LoadedMesh:
         columns = _read_ply_binary(data, header)
     vertex = header.element("vertex")
     face = header.element("face")
+    # _parse_ply_header has checked that both elements exist and have the needed properties
+    assert vertex is not None and face is not None
     vertex_columns, face_columns = columns["vertex"], columns["face"]
     vertices = np.empty((vertex.count, 3), dtype=np.float64)
     for axis, name in enumerate("xyz"):
@@ -826,10 +842,12 @@ def _load_ply(data: bytes | mmap.mmap) -> LoadedMesh:
     used = {"x", "y", "z"}
     for names in _PLY_COLOR_NAMES:
         rgb = [vertex.property_named(name) for name in names[:3]]
-        if any(p is None or p.is_list for p in rgb):
+        present = [p for p in rgb if p is not None and not p.is_list]
+        if len(present) < 3:
             continue
         alpha = vertex.property_named(names[3])
-        present = rgb + ([alpha] if alpha is not None and not alpha.is_list else [])
+        if alpha is not None and not alpha.is_list:
+            present.append(alpha)
         scale = _ply_color_scale([p.value_type for p in present])
         colors, color_notes = _colors_to_rgba8(
             [vertex_columns[p.name] for p in present], scale, "vertex"
@@ -841,6 +859,7 @@ def _load_ply(data: bytes | mmap.mmap) -> LoadedMesh:
     if ignored:
         notes.append(f"ignored vertex properties: {', '.join(ignored)}")
     index_prop = face.property_named(*_PLY_FACE_INDEX_NAMES)
+    assert index_prop is not None  # checked by _validate_ply_elements
     counts, flat = face_columns[index_prop.name]
     ignored_face = [p.name for p in face.properties if p is not index_prop]
     if ignored_face:
@@ -1257,7 +1276,7 @@ def _blank_trailing_comments(buf: np.ndarray, starts: np.ndarray, comment: int) 
     buf[in_comment] = 32
 
 
-def _load_obj(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_obj(data: _FileData) -> LoadedMesh:
     data = bytes(data)
     _sniff_obj(data[:SNIFF_HEAD_BYTES], len(data))
     data = data.removeprefix(b"\xef\xbb\xbf")  # UTF-8 byte order mark
@@ -1452,7 +1471,7 @@ def _sniff_off(head: bytes, size: int) -> None:
     _parse_off_preamble(head, size)
 
 
-def _load_off(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_off(data: _FileData) -> LoadedMesh:
     data = bytes(data)
     keyword, vertex_count, face_count, header_lines = _parse_off_preamble(
         data[:SNIFF_HEAD_BYTES], len(data)
@@ -1557,7 +1576,7 @@ def _sniff_stl(head: bytes, size: int) -> None:
     )
 
 
-def _load_stl(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_stl(data: _FileData) -> LoadedMesh:
     _sniff_stl(data[:SNIFF_HEAD_BYTES], len(data))
     if _stl_is_binary(data[:SNIFF_HEAD_BYTES], len(data)):
         (triangle_count,) = struct.unpack_from("<I", data, 80)
@@ -1682,7 +1701,7 @@ def _check_gltf_self_contained(tree: dict, fmt: str) -> None:
             )
 
 
-def _load_glb(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_glb(data: _FileData) -> LoadedMesh:
     data = bytes(data)
     _sniff_glb(data[:SNIFF_HEAD_BYTES], len(data))
     (json_length,) = struct.unpack_from("<I", data, 12)
@@ -1691,7 +1710,7 @@ def _load_glb(data: bytes | mmap.mmap) -> LoadedMesh:
     return _load_gltf_scene(data, tree, "glb")
 
 
-def _load_gltf(data: bytes | mmap.mmap) -> LoadedMesh:
+def _load_gltf(data: _FileData) -> LoadedMesh:
     data = bytes(data)
     _sniff_gltf(data[:SNIFF_HEAD_BYTES], len(data))
     tree = _gltf_json(data)
@@ -1776,7 +1795,7 @@ _SNIFFERS: dict[str, Callable[[bytes, int], None]] = {
     "glb": _sniff_glb,
     "gltf": _sniff_gltf,
 }
-_LOADERS: dict[str, Callable[[bytes], LoadedMesh]] = {
+_LOADERS: dict[str, Callable[[_FileData], LoadedMesh]] = {
     "ply": _load_ply,
     "obj": _load_obj,
     "stl": _load_stl,
