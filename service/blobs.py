@@ -11,6 +11,7 @@ import hashlib
 import os
 import re
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import BinaryIO
 
@@ -78,21 +79,17 @@ class BlobStore:
         return StagedBlob(self)
 
     def put_bytes(self, data: bytes) -> str:
-        staged = self.stage()
-        try:
-            staged.write(data)
-            staged.commit()
-        except BaseException:
-            staged.discard()
-            raise
-        return staged.sha256
+        return self._put_chunks([data])
 
     def put_file(self, source: Path) -> str:
+        with open(source, "rb") as f:
+            return self._put_chunks(iter(lambda: f.read(CHUNK_BYTES), b""))
+
+    def _put_chunks(self, chunks: Iterable[bytes]) -> str:
         staged = self.stage()
         try:
-            with open(source, "rb") as f:
-                while chunk := f.read(CHUNK_BYTES):
-                    staged.write(chunk)
+            for chunk in chunks:
+                staged.write(chunk)
             staged.commit()
         except BaseException:
             staged.discard()

@@ -5,14 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import datetime
 
-from sqlalchemy import and_, func, or_, select, update
+from sqlalchemy import ColumnElement, and_, func, or_, select, update
 from sqlalchemy.orm import Session
 
-from service.db import utcnow
+from service.db import fetch_page, utcnow
 from service.jobs.models import Job, JobFile, JobStatus
 
 
-def _claimable(stale_before: datetime):  # type: ignore[no-untyped-def]
+def _claimable(stale_before: datetime) -> ColumnElement[bool]:
     return or_(
         Job.status == JobStatus.queued,
         and_(Job.status == JobStatus.running, Job.heartbeat_at < stale_before),
@@ -41,11 +41,9 @@ class JobRepository:
             query = query.where(Job.status == status)
         if kind:
             query = query.where(Job.kind == kind)
-        total = self.session.scalar(select(func.count()).select_from(query.subquery())) or 0
-        rows = self.session.scalars(
-            query.order_by(Job.created_at.desc(), Job.id).limit(limit).offset(offset)
-        ).all()
-        return rows, total
+        return fetch_page(
+            self.session, query, Job.created_at.desc(), Job.id, limit=limit, offset=offset
+        )
 
     def latest_for_scan(self, scan_id: str, kind: str) -> Job | None:
         return self.session.scalar(

@@ -2,9 +2,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from service.db import fetch_page
 from service.jobs.models import Job, JobFile
 from service.scans.models import Scan
 
@@ -35,11 +36,9 @@ class ScanRepository:
             query = query.where(Scan.status == status)
         if fmt:
             query = query.where(Scan.format == fmt)
-        total = self.session.scalar(select(func.count()).select_from(query.subquery())) or 0
-        rows = self.session.scalars(
-            query.order_by(Scan.created_at.desc(), Scan.id).limit(limit).offset(offset)
-        ).all()
-        return rows, total
+        return fetch_page(
+            self.session, query, Scan.created_at.desc(), Scan.id, limit=limit, offset=offset
+        )
 
     def blob_hashes_of(self, scan: Scan) -> set[str]:
         """The scan's own blob and every result file of its jobs."""

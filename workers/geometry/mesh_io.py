@@ -878,12 +878,13 @@ def _ply_truncated(element: _PlyElement) -> MeshFormatError:
     )
 
 
-def _read_ply_binary(data: bytes, header: _PlyHeader) -> dict[str, dict]:
+def _read_ply_binary(data: _FileData, header: _PlyHeader) -> dict[str, dict]:
     """Read the vertex and face elements of a binary PLY.
 
     Returns ``{element name: {property name: array or (counts, flat items)}}``.
     """
     order = header.byte_order
+    assert order is not None  # only called for binary PLY
     offset = header.data_offset
     result: dict[str, dict] = {}
     for element in header.elements:
@@ -909,7 +910,7 @@ def _read_ply_binary(data: bytes, header: _PlyHeader) -> dict[str, dict]:
 
 
 def _read_binary_list_element(
-    data: bytes, offset: int, element: _PlyElement, order: str
+    data: _FileData, offset: int, element: _PlyElement, order: _ByteOrder
 ) -> tuple[dict, int]:
     """Read an element with list properties.
 
@@ -923,16 +924,17 @@ def _read_binary_list_element(
     first_counts: list[int] = []
     position = offset
     for prop in props:  # walk the first record to learn its list lengths
-        if prop.is_list:
-            count = _unpack_count(data, position, prop, order, element)
+        if prop.count_type is not None:
+            count = _unpack_count(data, position, prop.count_type, order, element)
             first_counts.append(count)
             position += prop.count_type.itemsize + count * prop.value_type.itemsize
         else:
             position += prop.value_type.itemsize
-    fields = []
+    # (name, type) for scalars and list counts, (name, item type, (length,)) for list items
+    fields: list[tuple[str, np.dtype] | tuple[str, np.dtype, tuple[int]]] = []
     lengths = iter(first_counts)
     for i, prop in enumerate(props):
-        if prop.is_list:
+        if prop.count_type is not None:
             fields.append((f"c{i}", prop.count_type.newbyteorder(order)))
             fields.append((f"p{i}", prop.value_type.newbyteorder(order), (next(lengths),)))
         else:
@@ -963,11 +965,12 @@ def _uniform_counts(record_count: int, length: int) -> np.ndarray:
 
 
 def _unpack_count(
-    data: bytes, position: int, prop: _PlyProperty, order: str, element: _PlyElement
+    data: _FileData, position: int, count_type: np.dtype, order: _ByteOrder, element: _PlyElement
 ) -> int:
-    if position + prop.count_type.itemsize > len(data):
+    """Read one list length of type ``count_type`` at byte ``position``."""
+    if position + count_type.itemsize > len(data):
         raise _ply_truncated(element)
-    count = int(np.frombuffer(data, prop.count_type.newbyteorder(order), 1, position)[0])
+    count = int(np.frombuffer(data, count_type.newbyteorder(order), 1, position)[0])
     if count < 0:
         raise MeshFormatError(
             f"The PLY '{element.name}' element has a list with a negative length ({count}); "
@@ -980,7 +983,7 @@ _STRUCT_CODES = {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I
 
 
 def _read_binary_list_element_slow(
-    data: bytes, offset: int, element: _PlyElement, order: str
+    data: _FileData, offset: int, element: _PlyElement, order: _ByteOrder
 ) -> tuple[dict, int]:
     """General binary reader for lists of varying length (e.g. mixed triangles and quads).
 
@@ -990,15 +993,17 @@ def _read_binary_list_element_slow(
     """
     props = element.properties
     fixed_size = sum(p.value_type.itemsize for p in props if not p.is_list)
-    list_props = [p for p in props if p.is_list]
+    list_props = [(p, p.count_type) for p in props if p.count_type is not None]
     lengths: list[int] = []
     append = lengths.append
     position = offset
+    # the element has a list property, so a lone property is that list
+    lone = props[0] if len(props) == 1 else None
     try:
-        if len(props) == 1 and props[0].count_type.itemsize == 1:
+        if lone is not None and lone.count_type is not None and lone.count_type.itemsize == 1:
             # the usual face layout: one uchar count followed by the indices
-            item_size = props[0].value_type.itemsize
-            signed = props[0].count_type.kind == "i"
+            item_size = lone.value_type.itemsize
+            signed = lone.count_type.kind == "i"
             for _ in range(element.count):
                 count = data[position]
                 if signed and count > 127:
@@ -1008,7 +1013,7 @@ def _read_binary_list_element_slow(
         else:
             steps = [
                 (p.value_type.itemsize, None)
-                if not p.is_list
+                if p.count_type is None
                 else (
                     p.value_type.itemsize,
                     struct.Struct(order + _STRUCT_CODES[p.count_type.str[1:]]),
@@ -1031,10 +1036,8 @@ def _read_binary_list_element_slow(
         raise _ply_truncated(element)
     list_lengths = np.array(lengths, dtype=np.int64).reshape(element.count, len(list_props))
     record_sizes = np.full(element.count, fixed_size, dtype=np.int64)
-    for column, prop in enumerate(list_props):
-        record_sizes += (
-            prop.count_type.itemsize + list_lengths[:, column] * prop.value_type.itemsize
-        )
+    for column, (prop, count_type) in enumerate(list_props):
+        record_sizes += count_type.itemsize + list_lengths[:, column] * prop.value_type.itemsize
     cursor = offset + _exclusive_cumsum(record_sizes)  # byte offset of each property, advanced
     u8 = np.frombuffer(data, dtype=np.uint8)
     columns: dict = {}
@@ -1042,7 +1045,7 @@ def _read_binary_list_element_slow(
     for prop in props:
         value_type = prop.value_type.newbyteorder(order)
         size = value_type.itemsize
-        if prop.is_list:
+        if prop.count_type is not None:
             counts = list_lengths[:, list_column]
             list_column += 1
             first_bytes = np.repeat(cursor + prop.count_type.itemsize, counts)
@@ -1067,7 +1070,7 @@ def _negative_list_length(element: _PlyElement) -> MeshFormatError:
     )
 
 
-def _read_ply_ascii(data: bytes, header: _PlyHeader) -> dict[str, dict]:
+def _read_ply_ascii(data: _FileData, header: _PlyHeader) -> dict[str, dict]:
     """Read the vertex and face elements of an ASCII PLY (a stream of numbers)."""
     body = bytes(data[header.data_offset :])
     tokens = _parse_numbers(body, np.float64, _count_tokens(body), "PLY data")
@@ -1391,9 +1394,9 @@ def _resolve_obj_indices(
         vertices_before = np.cumsum(is_vertex_line)  # 'v' lines up to and including each line
         # -1 means the most recent vertex defined before this face line
         resolved[negative] = vertices_before[line_of_corner[negative]] + corners[negative]
-    bad = (resolved < 0) | (resolved >= vertex_count)
-    if bad.any():
-        first_bad = int(np.argmax(bad))
+    out_of_range = (resolved < 0) | (resolved >= vertex_count)
+    if out_of_range.any():
+        first_bad = int(np.argmax(out_of_range))
         line = int(line_of_corner[first_bad]) + 1
         written = int(corners[first_bad])
         if written < 0:
@@ -1727,6 +1730,13 @@ def _load_gltf(data: _FileData) -> LoadedMesh:
     return _load_gltf_scene(data, tree, "gltf")
 
 
+def _visual_kind(geometry: trimesh.Trimesh) -> str | None:
+    """``"vertex"`` when a mesh has per-vertex colours, else ``"face"``, ``"texture"`` or None."""
+    visual = geometry.visual
+    assert visual is not None  # a Trimesh always has visuals: its setter fills in ColorVisuals
+    return visual.kind
+
+
 def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     import trimesh  # heavy import, only needed for glTF
 
@@ -1745,7 +1755,7 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     vertex_blocks, face_blocks, color_blocks = [], [], []
     offset = 0
     mirrored = 0
-    any_colors = any(g.visual.kind == "vertex" for _, _, g in instances)
+    any_colors = any(_visual_kind(g) == "vertex" for _, _, g in instances)
     for _, transform, geometry in instances:
         vertices = np.asarray(geometry.vertices, dtype=np.float64)
         vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
@@ -1758,8 +1768,10 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
         face_blocks.append(faces + offset)
         offset += len(vertices)
         if any_colors:
-            if geometry.visual.kind == "vertex":
-                color_blocks.append(np.asarray(geometry.visual.vertex_colors, dtype=np.uint8))
+            if _visual_kind(geometry) == "vertex":
+                # only ColorVisuals report the "vertex" kind (TextureVisuals are "texture")
+                visual = cast("trimesh.visual.ColorVisuals", geometry.visual)
+                color_blocks.append(np.asarray(visual.vertex_colors, dtype=np.uint8))
             else:
                 color_blocks.append(np.full((len(vertices), 4), 255, dtype=np.uint8))
     notes = [
@@ -1768,7 +1780,7 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     ]
     if mirrored:
         notes.append(f"reversed the triangle winding of {_plural(mirrored, 'mirrored instance')}")
-    if any_colors and any(g.visual.kind != "vertex" for _, _, g in instances):
+    if any_colors and any(_visual_kind(g) != "vertex" for _, _, g in instances):
         notes.append("instances without vertex colours were given white")
     if tree.get("materials") or tree.get("textures"):
         notes.append("ignored materials and textures")

@@ -150,8 +150,8 @@ def describe_mesh(vertices: np.ndarray, faces: np.ndarray) -> MeshStats:
     return MeshStats(
         vertex_count=vertex_count,
         face_count=face_count,
-        bbox_min=tuple(float(c) for c in bbox_min),
-        bbox_max=tuple(float(c) for c in bbox_max),
+        bbox_min=_xyz(bbox_min),
+        bbox_max=_xyz(bbox_max),
         surface_area=surface_area,
         is_watertight=is_watertight,
         component_count=component_count,
@@ -161,6 +161,12 @@ def describe_mesh(vertices: np.ndarray, faces: np.ndarray) -> MeshStats:
         degenerate_face_count=degenerate_count,
         unreferenced_vertex_count=unreferenced,
     )
+
+
+def _xyz(point: np.ndarray) -> tuple[float, float, float]:
+    """A ``(3,)`` array as a tuple of Python floats."""
+    x, y, z = (float(c) for c in point)
+    return x, y, z
 
 
 def _validated(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -229,9 +235,9 @@ def _sorted_edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
         low *= vertex_count
         low += high
     del high
-    keys = keys.reshape(-1)
-    keys.sort()
-    return keys
+    flat_keys = keys.reshape(-1)
+    flat_keys.sort()
+    return flat_keys
 
 
 def _edge_multiplicities(keys: np.ndarray) -> tuple[int, int, np.ndarray]:
