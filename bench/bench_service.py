@@ -20,6 +20,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -208,12 +209,20 @@ def main() -> None:
                 for i in range(int(args.seconds * 2) + 2)
             ]
             probe = f"{serve.url}/scans/{uploads['scan_ids'][0]}"  # type: ignore[index]
-            latencies, server_times = asyncio.run(
-                latency_under_load(probe, args.rate, args.seconds)
+            measured: list[tuple[list[float], list[float]]] = []
+            load = threading.Thread(
+                target=lambda: measured.append(
+                    asyncio.run(latency_under_load(probe, args.rate, args.seconds))
+                )
             )
-            still_busy = httpx.get(f"{serve.url}/jobs", params={"status": "running"}).json()[
-                "total"
-            ]
+            load.start()
+            busy_samples = []
+            while load.is_alive():  # is the worker really busy while the API is measured?
+                jobs = httpx.get(f"{serve.url}/jobs", params={"status": "running"}, timeout=10)
+                busy_samples.append(jobs.json()["total"] > 0)
+                time.sleep(0.5)
+            load.join()
+            latencies, server_times = measured[0]
             for scan in busy:
                 ingest_seconds(serve, scan["id"])
         finally:
@@ -239,7 +248,7 @@ def main() -> None:
             "max": round(1000 * max(latencies), 1),
             "server_p50": round(1000 * percentile(server_times, 0.50), 1),
             "server_p99": round(1000 * percentile(server_times, 0.99), 1),
-            "worker_busy_at_end": bool(still_busy),
+            "worker_busy_fraction": round(sum(busy_samples) / len(busy_samples), 2),
         },
     }
     print(json.dumps(summary, indent=2))
