@@ -12,6 +12,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi.responses import JSONResponse
 from sqlalchemy import text
+from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
 from service.blobs import BlobStore
@@ -21,9 +22,14 @@ from service.jobs.dispatch import JobDispatcher
 from service.jobs.routes import router as jobs_router
 from service.jobs.service import JobService
 from service.keys.routes import router as keys_router
+from service.objects.routes import router as objects_router
+from service.rdf.store import StoreUnavailable, TripleStore
+from service.rdf_sync import GraphSync
 from service.scans.routes import router as scans_router
 from service.settings import Settings, get_settings
+from service.sparql.routes import router as sparql_router
 from service.timing import ServerTimingMiddleware
+from service.vocabulary_routes import router as vocabulary_router
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +47,7 @@ class JobSweeper(threading.Thread):
 
     def sweep_once(self) -> int:
         state = self.app.state
+        state.graph_sync.replay()
         with state.session_factory() as session:
             due = JobService(session, None, state.settings).sweep()
             session.commit()
@@ -60,6 +67,24 @@ class JobSweeper(threading.Thread):
                 return
 
 
+def make_triple_store(settings: Settings) -> TripleStore:
+    if not settings.sparql_url:
+        raise RuntimeError("HERITAGE_SPARQL_URL is not set (heritage serve starts its own store)")
+    if settings.sparql_url.startswith("fuseki+"):
+        return TripleStore.for_fuseki(settings.sparql_url.removeprefix("fuseki+"))
+    return TripleStore.for_oxigraph(settings.sparql_url)
+
+
+def make_graph_sync(
+    settings: Settings,
+    store: TripleStore | None = None,
+    sessions: sessionmaker[Session] | None = None,
+) -> GraphSync:
+    store = store or make_triple_store(settings)
+    sessions = sessions or make_session_factory(make_engine(settings.database_url))
+    return GraphSync(store, sessions, settings.base_iri)
+
+
 def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> FastAPI:
     settings = settings or get_settings()
 
@@ -74,6 +99,14 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         app.state.blobs = BlobStore(settings.blob_root)
         app.state.celery = create_celery(settings)
         app.state.dispatcher = JobDispatcher(app.state.celery, app.state.session_factory)
+        app.state.triple_store = make_triple_store(settings)
+        app.state.graph_sync = make_graph_sync(
+            settings, app.state.triple_store, app.state.session_factory
+        )
+        try:
+            app.state.graph_sync.publish_vocabulary()
+        except StoreUnavailable:
+            log.warning("the triple store is unreachable; the vocabulary is not published yet")
         app.state.sweeper = JobSweeper(app)
         if sweep_jobs:
             app.state.sweeper.start()
@@ -85,6 +118,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         finally:
             app.state.sweeper.stopped.set()
             app.state.celery.close()
+            await app.state.triple_store.aclose()
             engine.dispose()
 
     app = FastAPI(
@@ -98,6 +132,9 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
     app.include_router(scans_router)
     app.include_router(jobs_router)
     app.include_router(keys_router)
+    app.include_router(objects_router)
+    app.include_router(sparql_router)
+    app.include_router(vocabulary_router)
 
     @app.get("/health", tags=["health"])
     def health() -> JSONResponse:
@@ -110,9 +147,13 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         except Exception as exc:
             checks["database"] = f"error: {type(exc).__name__}"
         checks["blob_store"] = "ok" if app.state.blobs.staging_dir.is_dir() else "missing"
+        # Without the store the service still takes writes (the outbox replays them later).
+        store_ok = app.state.triple_store.ping()
         healthy = all(v == "ok" for v in checks.values())
+        checks["triple_store"] = "ok" if store_ok else "unreachable"
+        overall = "ok" if healthy and store_ok else "degraded"
         return JSONResponse(
-            {"status": "ok" if healthy else "degraded", "checks": checks, "version": __version__},
+            {"status": overall, "checks": checks, "version": __version__},
             status_code=200 if healthy else 503,
         )
 

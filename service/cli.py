@@ -20,11 +20,23 @@ def _serve(args: argparse.Namespace) -> int:
 
     from service.app import create_app
     from service.migrate import upgrade
+    from service.rdf.oxigraph import OxigraphProcess
 
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     if args.migrate or settings.database_url.startswith("sqlite"):
         upgrade(settings.database_url)
+    triple_store = None
+    if not settings.sparql_url:
+        # The embedded triple store: an Oxigraph server child, its data under data/oxigraph.
+        triple_store = OxigraphProcess(
+            settings.oxigraph_dir,
+            timeout_seconds=settings.sparql_timeout_seconds,
+            union_default_graph=True,  # researchers query the whole collection by default
+        )
+        triple_store.start()
+        settings = settings.model_copy(update={"sparql_url": triple_store.url})
+        os.environ["HERITAGE_SPARQL_URL"] = triple_store.url  # inherited by the worker child
     worker = _start_embedded_worker(args) if settings.embedded_worker else None
     try:
         uvicorn.run(
@@ -37,6 +49,8 @@ def _serve(args: argparse.Namespace) -> int:
     finally:
         if worker is not None:
             _stop(worker)
+        if triple_store is not None:
+            triple_store.stop()
     return 0
 
 
@@ -127,6 +141,62 @@ def _keys(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rdf(args: argparse.Namespace) -> int:
+    from service.app import make_graph_sync
+    from service.migrate import upgrade
+
+    settings = get_settings()
+    if not settings.sparql_url:
+        print(
+            "error: set HERITAGE_SPARQL_URL to the triple store the service uses", file=sys.stderr
+        )
+        return 2
+    if settings.database_url.startswith("sqlite"):
+        upgrade(settings.database_url)
+    sync = make_graph_sync(settings)
+    if args.rdf_command == "rebuild":
+        print(f"rebuilt {sync.rebuild()} graphs from the database")
+    else:
+        print(f"{sync.replay()} graph change(s) still pending")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from service.app import make_graph_sync
+    from service.db import make_engine, make_session_factory
+    from service.migrate import upgrade
+    from service.objects.importer import plan_import, run_import
+
+    settings = get_settings()
+    if settings.database_url.startswith("sqlite"):
+        upgrade(settings.database_url)
+    sessions = make_session_factory(make_engine(settings.database_url))
+    with open(args.file, newline="", encoding="utf-8-sig") as f, sessions() as session:
+        plan = plan_import(session, f)
+    for problem in plan.problems:
+        print(f"{args.file}: {problem}", file=sys.stderr)
+    print(
+        f"{len(plan.rows)} to import, {plan.unchanged} already imported, "
+        f"{len(plan.problems)} problem(s)"
+    )
+    if not plan.ok:
+        return 1
+    if args.dry_run or not plan.rows:
+        return 0
+    if not settings.sparql_url:
+        print(
+            "error: set HERITAGE_SPARQL_URL to the triple store the service uses", file=sys.stderr
+        )
+        return 2
+    sync = make_graph_sync(settings, sessions=sessions)
+    with tqdm(total=len(plan.rows), unit="record", file=sys.stderr) as bar:
+        result = run_import(sessions, sync, plan, progress=bar.update)
+    print(f"imported {result.created} record(s); {result.graphs_pending} graph(s) pending")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="heritage", description=__doc__)
     parser.add_argument(
@@ -166,6 +236,21 @@ def build_parser() -> argparse.ArgumentParser:
     revoke = keys_sub.add_parser("revoke")
     revoke.add_argument("key_id")
     keys.set_defaults(handler=_keys)
+
+    rdf = sub.add_parser("rdf", help="the triple store's copy of the collection")
+    rdf_sub = rdf.add_subparsers(dest="rdf_command", required=True)
+    rdf_sub.add_parser("rebuild", help="regenerate every graph from the database")
+    rdf_sub.add_parser("replay", help="push graph changes the store has not taken yet")
+    rdf.set_defaults(handler=_rdf)
+
+    importer = sub.add_parser("import", help="import records from a CSV spreadsheet")
+    importer.add_argument("file")
+    importer.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check every row and print the problems; write nothing",
+    )
+    importer.set_defaults(handler=_import)
     return parser
 
 

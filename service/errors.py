@@ -51,6 +51,14 @@ class NotFound(AppError):
     status, type_slug, title = 404, "not-found", "Not found"
 
 
+class NotAcceptable(AppError):
+    status, type_slug, title = 406, "not-acceptable", "No acceptable representation"
+
+
+class PreconditionFailed(AppError):
+    status, type_slug, title = 412, "precondition-failed", "The resource has changed"
+
+
 class Conflict(AppError):
     status, type_slug, title = 409, "conflict", "Conflict"
 

@@ -2,6 +2,7 @@
 
 from service.jobs.models import Job, JobFile
 from service.keys.models import ApiKey
+from service.objects.models import GraphOutbox, HeritageObject, ObjectScan
 from service.scans.models import Scan
 
-__all__ = ["ApiKey", "Job", "JobFile", "Scan"]
+__all__ = ["ApiKey", "GraphOutbox", "HeritageObject", "Job", "JobFile", "ObjectScan", "Scan"]

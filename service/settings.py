@@ -41,6 +41,18 @@ class Settings(BaseSettings):
 
     max_upload_bytes: int = Field(default=4 * GiB, ge=1)
 
+    base_iri: str = Field(
+        default="http://127.0.0.1:8000/",
+        description="Prefix of every object, scan and file IRI; where the API is reachable",
+    )
+    sparql_url: str = Field(
+        default="",
+        description="Oxigraph server (or a Fuseki dataset: prefix with 'fuseki+'); "
+        "empty: `heritage serve` starts an Oxigraph child with its data under data/oxigraph",
+    )
+    sparql_timeout_seconds: float = Field(default=10.0, gt=0)
+    sparql_max_rows: int = Field(default=10_000, ge=1)
+
     job_heartbeat_seconds: float = Field(default=10.0, gt=0)
     job_stale_seconds: float = Field(default=60.0, gt=0)
     job_sweep_seconds: float = Field(default=15.0, gt=0)
@@ -69,6 +81,8 @@ class Settings(BaseSettings):
                 "HERITAGE_BROKER_VISIBILITY_TIMEOUT_SECONDS must exceed "
                 "HERITAGE_JOB_TIME_LIMIT_SECONDS, or the broker redelivers jobs still running"
             )
+        if not self.base_iri.startswith(("http://", "https://")) or not self.base_iri.endswith("/"):
+            raise ValueError("HERITAGE_BASE_IRI must be an http(s) IRI ending in '/'")
         if not self.database_url.startswith(("sqlite", "postgresql")):
             raise ValueError(
                 "HERITAGE_DATABASE_URL must be an sqlite:// or postgresql+psycopg:// URL"
@@ -78,6 +92,10 @@ class Settings(BaseSettings):
     @property
     def uses_embedded_broker(self) -> bool:
         return self.broker_url.startswith("filesystem")
+
+    @property
+    def oxigraph_dir(self) -> Path:
+        return self.data_dir / "oxigraph"
 
     @property
     def broker_dir(self) -> Path:

@@ -23,11 +23,12 @@ from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
-from service.app import create_app
+from service.app import create_app, make_triple_store
 from service.db import Base, make_engine, make_session_factory
 from service.keys.models import Role
 from service.keys.service import KeyService
 from service.migrate import upgrade
+from service.rdf.oxigraph import OxigraphProcess
 from service.settings import Settings
 from tests.support.serve import REPO_ROOT, wait_for  # noqa: F401  (re-exported for tests)
 
@@ -82,7 +83,16 @@ def stack(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Stack]:
     data_dir = tmp_path_factory.mktemp(f"data-{request.param}")
-    env = {"HERITAGE_DATA_DIR": str(data_dir), **FAST_JOB_TIMINGS}
+    triple_store = OxigraphProcess(
+        data_dir / "oxigraph", timeout_seconds=10, union_default_graph=True
+    )
+    triple_store.start()
+    request.addfinalizer(triple_store.stop)
+    env = {
+        "HERITAGE_DATA_DIR": str(data_dir),
+        "HERITAGE_SPARQL_URL": triple_store.url,
+        **FAST_JOB_TIMINGS,
+    }
     cleanup: Callable[[], None] = lambda: None  # noqa: E731
     if request.param == "scaled":
         database_url, cleanup = _create_postgres_database(TEST_DATABASE_URL)
@@ -101,10 +111,14 @@ def settings(stack: Stack) -> Iterator[Settings]:
     yield stack.settings
     engine = make_engine(stack.settings.database_url)
     with engine.begin() as conn:
+        conn.execute(text("UPDATE objects SET made_from_id = NULL"))  # the chain refers to itself
         for table in reversed(Base.metadata.sorted_tables):
             conn.execute(table.delete())
     engine.dispose()
     shutil.rmtree(stack.settings.blob_root / "sha256", ignore_errors=True)
+    store = make_triple_store(stack.settings)
+    store.update("DROP SILENT ALL")
+    store.close()
 
 
 @pytest.fixture

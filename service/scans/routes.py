@@ -5,6 +5,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
+from rdflib import Graph
 
 from service.deps import BlobsDep, CuratorKey, DispatcherDep, SessionDep, SettingsDep
 from service.errors import (
@@ -18,6 +19,8 @@ from service.errors import (
     problem_responses,
 )
 from service.jobs.schemas import JobOut
+from service.linked_data import NEGOTIATED_RESPONSES, represent
+from service.rdf_sync import SCAN, build_graph
 from service.scans.models import ScanStatus
 from service.scans.schemas import ScanOut, ScanPage
 from service.scans.service import ScanService
@@ -89,6 +92,8 @@ async def upload_scan(
     received = await receive_upload(request, blobs, settings.max_upload_bytes)
     service = ScanService(session, blobs, settings, dispatcher)
     registered = await run_in_threadpool(service.register_upload, received)
+    if service.outbox_id is not None:
+        await run_in_threadpool(request.app.state.graph_sync.push, [service.outbox_id])
     job_id = registered.ingest_job.id if registered.ingest_job else None
     body = ScanOut.of(registered.scan, ingest_job_id=job_id).model_dump(mode="json")
     return JSONResponse(
@@ -114,10 +119,22 @@ def list_scans(
     return ScanPage(items=[ScanOut.of(s) for s in rows], total=total, limit=limit, offset=offset)
 
 
-@router.get("/{scan_id}", response_model=ScanOut, responses=problem_responses(NotFound))
-def get_scan(scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep) -> ScanOut:
+@router.get(
+    "/{scan_id}",
+    response_model=ScanOut,
+    responses={**NEGOTIATED_RESPONSES, **problem_responses(NotFound)},
+)
+def get_scan(
+    scan_id: str, request: Request, session: SessionDep, blobs: BlobsDep, settings: SettingsDep
+) -> Response:
+    """The scan as JSON, or as CRMdig linked data (a D9 Data Object and what was derived
+    from it) in Turtle, JSON-LD, RDF/XML or N-Triples."""
     scan, job = ScanService(session, blobs, settings, None).get_with_ingest_job(scan_id)
-    return ScanOut.of(scan, ingest_job_id=job.id if job else None)
+    return represent(
+        request,
+        lambda: ScanOut.of(scan, ingest_job_id=job.id if job else None).model_dump(mode="json"),
+        lambda: build_graph(session, settings.base_iri, SCAN, scan_id) or Graph(),
+    )
 
 
 @router.get(
@@ -169,8 +186,15 @@ def reingest_scan(
     "/{scan_id}", status_code=status.HTTP_204_NO_CONTENT, responses=problem_responses(*WRITE_ERRORS)
 )
 def delete_scan(
-    scan_id: str, session: SessionDep, blobs: BlobsDep, settings: SettingsDep, _: CuratorKey
+    scan_id: str,
+    request: Request,
+    session: SessionDep,
+    blobs: BlobsDep,
+    settings: SettingsDep,
+    _: CuratorKey,
 ) -> Response:
-    """Delete the scan, its jobs and their files."""
-    ScanService(session, blobs, settings, None).delete(scan_id)
+    """Delete the scan, its jobs and their files (not while an object's record lists it)."""
+    service = ScanService(session, blobs, settings, None)
+    service.delete(scan_id)
+    request.app.state.graph_sync.push([service.outbox_id])
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -9,12 +9,14 @@ from sqlalchemy.orm import Session
 
 from service.blobs import BlobStore
 from service.db import after_commit
-from service.errors import Invalid, InvalidMesh, NotFound, UnsupportedMediaType
+from service.errors import Conflict, Invalid, InvalidMesh, NotFound, UnsupportedMediaType
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import INGEST
 from service.jobs.models import Job, JobStatus
 from service.jobs.repository import JobRepository
 from service.jobs.service import JobService
+from service.objects.repository import ObjectRepository, OutboxRepository
+from service.rdf_sync import SCAN
 from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
 from service.scans.upload import ReceivedUpload
@@ -49,6 +51,7 @@ class ScanService:
         self.blobs = blobs
         self.settings = settings
         self.jobs = JobService(session, dispatcher, settings)
+        self.outbox_id: int | None = None  # a graph to push once the caller's commit is done
 
     def register_upload(self, upload: ReceivedUpload) -> Registered:
         """Check a received file, store it once, and queue its ingest. Commits.
@@ -87,6 +90,7 @@ class ScanService:
                     )
                 )
                 job = self.jobs.create(INGEST.name, scan_id=scan.id)
+                self.outbox_id = OutboxRepository(self.session).add(SCAN, scan.id).id
                 self.session.commit()
             except IntegrityError:
                 # Someone stored the same bytes a moment ago: theirs is the scan.
@@ -136,8 +140,15 @@ class ScanService:
     def delete(self, scan_id: str) -> None:
         """Remove the scan, its jobs and every blob nothing else uses. Commits."""
         scan = self.get(scan_id)
+        linked = ObjectRepository(self.session).objects_of_scan(scan_id)
+        if linked:
+            raise Conflict(
+                f"the scan digitises {len(linked)} object(s); remove it from their records first",
+                objects=linked,
+            )
         hashes = self.scans.blob_hashes_of(scan)
         self.scans.delete(scan)
+        self.outbox_id = OutboxRepository(self.session).add(SCAN, scan_id).id
         orphans = hashes - self.scans.hashes_in_use(hashes)
 
         # Blobs go only after the rows are gone for good; a crash in between leaves an

@@ -22,6 +22,11 @@ PUBLIC_READS = {
     ("GET", "/jobs"),
     ("GET", "/jobs/{job_id}"),
     ("GET", "/jobs/{job_id}/files/{name}"),
+    ("GET", "/objects"),
+    ("GET", "/objects/{object_id}"),
+    ("GET", "/vocabulary"),
+    ("GET", "/sparql"),
+    ("POST", "/sparql"),
 }
 PROTECTED = {
     ("POST", "/scans"): Permission.write_collection,
@@ -30,6 +35,11 @@ PROTECTED = {
     ("POST", "/keys"): Permission.manage_keys,
     ("GET", "/keys"): Permission.manage_keys,
     ("DELETE", "/keys/{key_id}"): Permission.manage_keys,
+    ("POST", "/objects"): Permission.write_collection,
+    ("POST", "/objects/import"): Permission.write_collection,
+    ("PUT", "/objects/{object_id}"): Permission.write_collection,
+    ("PATCH", "/objects/{object_id}"): Permission.write_collection,
+    ("DELETE", "/objects/{object_id}"): Permission.write_collection,
 }
 # Who may do what, written out rather than derived from ROLE_PERMISSIONS.
 ALLOWED_ROLES = {
@@ -56,6 +66,7 @@ def test_role_table_matches_the_permissions_module() -> None:
 
 def _call(client: TestClient, method: str, path: str, headers: dict[str, str]) -> int:
     url = path.replace("{scan_id}", MISSING).replace("{key_id}", MISSING)
+    url = url.replace("{object_id}", MISSING)
     if (method, path) == ("POST", "/scans"):
         return client.post(url, headers=headers, files={"file": ("a.ply", b"ply\n")}).status_code
     if (method, path) == ("POST", "/keys"):
@@ -82,6 +93,14 @@ def test_protected_route_by_role(
 @pytest.mark.parametrize(("method", "path"), sorted(PUBLIC_READS))
 def test_public_reads_need_no_key(client: TestClient, method: str, path: str) -> None:
     url = path.replace("{scan_id}", MISSING).replace("{job_id}", MISSING).replace("{name}", "x")
+    url = url.replace("{object_id}", MISSING)
+    if path == "/sparql":
+        query = {"query": "ASK { ?s ?p ?o }"}
+        response = (
+            client.get(url, params=query) if method == "GET" else client.post(url, data=query)
+        )
+        assert response.status_code == 200
+        return
     assert client.request(method, url).status_code in (200, 404)
 
 

@@ -7,6 +7,8 @@ from sqlalchemy.orm import Session
 from service.db import utcnow
 from service.jobs.kinds import INGEST
 from service.jobs.models import Job
+from service.objects.repository import OutboxRepository
+from service.rdf_sync import SCAN
 from service.scans.models import Scan, ScanStatus
 from workers.celery_app import app
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
@@ -45,6 +47,7 @@ def ingest_scan(ctx: JobContext) -> JobOutcome:
     scan.mesh_report = report
     scan.status, scan.reason, scan.ingested_at = ScanStatus.ready, None, utcnow()
     ctx.save_json("mesh-report.json", report)
+    OutboxRepository(ctx.session).add(SCAN, scan.id)  # the report joins the scan's graph
     return JobOutcome.succeeded(
         {
             "scan_id": scan.id,

@@ -1,0 +1,218 @@
+"""Benchmarks of the collection records (records issue).
+
+1. Bulk import of a synthetic collection spreadsheet (`heritage import`): records/s
+   (target >= 2,000/s).
+2. The example queries of docs/queries/ against the imported collection (100,000 objects,
+   about 5 million triples): p50 through the service's /sparql (target <= 50 ms) and the
+   endpoint's overhead over the store queried directly (target <= 20 %), in one run.
+
+    python bench/bench_collection.py [--objects 100000] [--repeat 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO_ROOT))
+
+from service.rdf.oxigraph import OxigraphProcess  # noqa: E402
+from tests.support.serve import Serve  # noqa: E402
+
+PATTERNS = [
+    "egg and dart",
+    "bead and reel",
+    "dentil",
+    "fret",
+    "greek key",
+    "guilloche",
+    "anthemion-palmette",
+    "leaf",
+    "rope",
+]
+MATERIALS = ["plaster", "composition plaster"]
+MAKERS = ["George Jackson and Sons", "Jackson and Sons", "Another Firm", "Bielefeld"]
+STYLES = ["regency", "neoclassical", "greek revival"]
+COLUMNS = [
+    "identifier",
+    "kind",
+    "title",
+    "description",
+    "historical marks",
+    "designer/maker",
+    "dates",
+    "material",
+    "technique",
+    "style",
+    "pattern names",
+    "storage location",
+    "installation locations",
+    "made from",
+]
+
+
+def write_collection(path: Path, objects: int, seed: int = 7) -> None:
+    """Chains of one buck, one mould and eight mouldings, like a workshop's stock."""
+    rng = random.Random(seed)
+    with open(path, "w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(COLUMNS)
+        for n in range(objects):
+            chain, position = divmod(n, 10)
+            year = rng.randint(1780, 1860)
+            maker = rng.choice(MAKERS)
+            if position == 0:
+                row = [
+                    f"B-{chain:06d}",
+                    "buck",
+                    f"Buck {chain}",
+                    "Carved buck",
+                    "",
+                    maker,
+                    f"c. {year}",
+                    "hardwood",
+                    "carving",
+                    "",
+                    "",
+                    f"Store {chain % 7}",
+                    "",
+                    "",
+                ]
+            elif position == 1:
+                row = [
+                    f"M-{chain:06d}",
+                    "mould",
+                    f"Mould {chain}",
+                    "Plaster mould",
+                    "",
+                    maker,
+                    str(year),
+                    "plaster",
+                    "casting",
+                    "",
+                    "",
+                    f"Store {chain % 7}",
+                    "",
+                    f"B-{chain:06d}",
+                ]
+            else:
+                identifier = "GJS-C-001" if n == 2 else f"C-{n:07d}"
+                patterns = "; ".join(rng.sample(PATTERNS, rng.randint(1, 2)))
+                row = [
+                    identifier,
+                    "moulding",
+                    f"Cornice {n}",
+                    f"A run of cornice, number {n}",
+                    "pencilled number on the back" if n % 5 == 0 else "",
+                    maker,
+                    f"{year}-{year + rng.randint(0, 5)}",
+                    rng.choice(MATERIALS),
+                    "casting",
+                    rng.choice(STYLES),
+                    patterns,
+                    f"Store {chain % 7}",
+                    f"House {rng.randint(1, 500)}; House {rng.randint(1, 500)}",
+                    f"M-{chain:06d}",
+                ]
+            out.writerow(row)
+
+
+def timed_queries(url: str, query: str, repeat: int) -> list[float]:
+    """Wall times of one query sent `repeat` times as a form POST (SPARQL 1.1 Protocol)."""
+    times = []
+    with httpx.Client(timeout=60) as client:
+        for _ in range(repeat):
+            start = time.perf_counter()
+            response = client.post(
+                url, data={"query": query}, headers={"Accept": "application/sparql-results+json"}
+            )
+            response.raise_for_status()
+            times.append(time.perf_counter() - start)
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", type=int, default=100_000)
+    parser.add_argument("--repeat", type=int, default=15)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="heritage-bench-") as tmp:
+        tmp_path = Path(tmp)
+        sheet = tmp_path / "collection.csv"
+        write_collection(sheet, args.objects)
+        store = OxigraphProcess(
+            tmp_path / "oxigraph", timeout_seconds=60, union_default_graph=True
+        ).start()
+        serve = Serve(
+            tmp_path / "data",
+            tmp_path / "serve.log",
+            HERITAGE_SPARQL_URL=store.url,
+            HERITAGE_EMBEDDED_WORKER="false",
+            HERITAGE_SPARQL_MAX_ROWS="100000",
+        )
+        try:
+            start = time.perf_counter()
+            result = subprocess.run(
+                [sys.executable, "-m", "service.cli", "import", str(sheet)],
+                env=serve.env,
+                cwd=REPO_ROOT,
+                capture_output=True,
+                text=True,
+            )
+            import_seconds = time.perf_counter() - start
+            if result.returncode != 0:
+                raise SystemExit(result.stdout + result.stderr)
+            triples = httpx.post(
+                f"{store.url}/query",
+                content=b"SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }",
+                headers={
+                    "Content-Type": "application/sparql-query",
+                    "Accept": "application/sparql-results+json",
+                },
+                timeout=120,
+            )
+            triple_count = int(triples.json()["results"]["bindings"][0]["n"]["value"])
+            queries = {}
+            for path in sorted((REPO_ROOT / "docs" / "queries").glob("*.rq")):
+                query = path.read_text()
+                timed_queries(f"{serve.url}/sparql", query, 2)  # warm both caches
+                direct = timed_queries(f"{store.url}/query", query, args.repeat)
+                proxied = timed_queries(f"{serve.url}/sparql", query, args.repeat)
+                d, p = statistics.median(direct), statistics.median(proxied)
+                queries[path.stem] = {
+                    "direct_p50_ms": round(1000 * d, 1),
+                    "sparql_p50_ms": round(1000 * p, 1),
+                    "overhead_pct": round(100 * (p - d) / d, 1),
+                }
+        finally:
+            serve.stop()
+            store.stop()
+    print(
+        json.dumps(
+            {
+                "objects": args.objects,
+                "triples": triple_count,
+                "import": {
+                    "seconds": round(import_seconds, 1),
+                    "records_per_s": round(args.objects / import_seconds),
+                },
+                "queries": queries,
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,204 @@
+"""The JSON a curator writes by hand to describe one collection object.
+
+These models check syntax only: types, slugs, dates. Whether a slug names a concept of the
+right scheme, or a reference points at an object that exists, is decided by the SHACL shapes
+(:mod:`ontology.validation`) so the curator gets one report naming every problem.
+
+Multi-valued fields other than ``identifiers`` are sets: they are kept sorted and without
+repeats, which is also the order a graph gives them back in, so a record survives
+``graph_to_record(record_to_graph(record))`` unchanged.
+"""
+
+from __future__ import annotations
+
+import re
+from datetime import date
+from typing import Annotated, Literal
+
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    model_validator,
+)
+
+__all__ = [
+    "DateRange",
+    "Identifier",
+    "Maker",
+    "ObjectRecord",
+    "PartialDate",
+    "ScanLink",
+    "Slug",
+    "earliest_day",
+    "latest_day",
+]
+
+SLUG_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+_PARTIAL_DATE = re.compile(r"^(\d{4})(?:-(\d{2})(?:-(\d{2}))?)?$")
+
+Text = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1)]
+
+
+def _check_slug(value: str) -> str:
+    if not SLUG_PATTERN.fullmatch(value):
+        raise ValueError(
+            f"{value!r} is not a vocabulary slug: use lower-case letters, digits and single "
+            "hyphens, e.g. 'egg-and-dart'"
+        )
+    return value
+
+
+def _date_parts(value: str) -> tuple[int, int | None, int | None]:
+    match = _PARTIAL_DATE.fullmatch(value)
+    if match is None:
+        raise ValueError(f"{value!r} is not a date: write YYYY, YYYY-MM or YYYY-MM-DD")
+    year, month, day = (int(part) if part else None for part in match.groups())
+    assert year is not None  # the pattern requires it
+    try:
+        date(year, month or 1, day or 1)
+    except ValueError as exc:
+        raise ValueError(f"{value!r} is not a calendar date: {exc}") from None
+    return year, month, day
+
+
+def _check_partial_date(value: str) -> str:
+    _date_parts(value)
+    return value
+
+
+Slug = Annotated[str, StringConstraints(strip_whitespace=True), AfterValidator(_check_slug)]
+PartialDate = Annotated[
+    str, StringConstraints(strip_whitespace=True), AfterValidator(_check_partial_date)
+]
+
+
+def _sorted_unique(values: list[str]) -> list[str]:
+    return sorted(set(values))
+
+
+SlugSet = Annotated[list[Slug], AfterValidator(_sorted_unique)]
+TextSet = Annotated[list[Text], AfterValidator(_sorted_unique)]
+
+
+def earliest_day(value: str) -> date:
+    """The first day a partial date can mean.
+
+    Parameters
+    ----------
+    value : str
+        ``"YYYY"``, ``"YYYY-MM"`` or ``"YYYY-MM-DD"``.
+
+    Returns
+    -------
+    datetime.date
+        1 January for a year, the 1st for a month, the day itself for a full date.
+    """
+    year, month, day = _date_parts(value)
+    return date(year, month or 1, day or 1)
+
+
+def latest_day(value: str) -> date:
+    """The last day a partial date can mean (31 December for a year, month end for a month).
+
+    Parameters
+    ----------
+    value : str
+        ``"YYYY"``, ``"YYYY-MM"`` or ``"YYYY-MM-DD"``.
+
+    Returns
+    -------
+    datetime.date
+    """
+    year, month, day = _date_parts(value)
+    if day is not None:
+        return date(year, month or 1, day)
+    if month is None:
+        return date(year, 12, 31)
+    next_month = date(year + month // 12, month % 12 + 1, 1)
+    return date.fromordinal(next_month.toordinal() - 1)
+
+
+class _Strict(BaseModel):
+    # A hand-written record with a misspelt field should fail, not lose the value.
+    model_config = ConfigDict(extra="forbid")
+
+
+class Identifier(_Strict):
+    """An identifier the object carries; ``type`` is an identifier-types slug or free text."""
+
+    value: Text
+    type: Text = "accession"
+
+
+class Maker(_Strict):
+    """Who made the object: a firm or workshop (``group``) or one ``person``."""
+
+    name: Text
+    kind: Literal["group", "person"] = "group"
+
+
+class DateRange(_Strict):
+    """When something happened, as loosely as it is known: a begin, an end, or both."""
+
+    begin: PartialDate | None = None
+    end: PartialDate | None = None
+
+    @model_validator(mode="after")
+    def _ordered_and_not_empty(self) -> DateRange:
+        if self.begin is None and self.end is None:
+            raise ValueError("a date range needs a begin, an end or both")
+        if self.begin and self.end and earliest_day(self.begin) > latest_day(self.end):
+            raise ValueError(f"the range begins ({self.begin}) after it ends ({self.end})")
+        return self
+
+
+class ScanLink(_Strict):
+    """A scan (by scan id) that digitised this object, with the device and date if known."""
+
+    scan: Text
+    device: Text | None = None
+    date: PartialDate | None = None
+
+
+def _scans_by_id(links: list[ScanLink]) -> list[ScanLink]:
+    seen: set[str] = set()
+    for link in links:
+        if link.scan in seen:
+            raise ValueError(f"scan {link.scan!r} is listed twice")
+        seen.add(link.scan)
+    return sorted(links, key=lambda link: link.scan)
+
+
+class ObjectRecord(_Strict):
+    """One collection object as a curator describes it.
+
+    ``kind``, ``techniques``, ``materials``, ``style``, ``patterns``, ``motifs`` and
+    ``cross_section`` are slugs of concepts in the vocabulary (``GET /vocabulary``);
+    ``made_from`` is the id of the mould or buck this object was produced from.
+    """
+
+    kind: Slug
+    title: Text
+    identifiers: Annotated[list[Identifier], Field(min_length=1)]
+    description: Text | None = None
+    historical_marks: Text | None = None
+    maker: Maker | None = None
+    production_date: DateRange | None = None
+    techniques: SlugSet = []
+    materials: SlugSet = []
+    style: Slug | None = None
+    patterns: SlugSet = []
+    motifs: SlugSet = []
+    cross_section: Slug | None = None
+    storage_location: Text | None = None
+    installation_locations: TextSet = []
+    made_from: Text | None = None
+    scans: Annotated[list[ScanLink], AfterValidator(_scans_by_id)] = []
+
+    @property
+    def accession_id(self) -> str | None:
+        """The value of the first identifier of type ``accession``, if there is one."""
+        return next((i.value for i in self.identifiers if i.type == "accession"), None)

@@ -1,0 +1,166 @@
+"""The controlled vocabulary (``vocabulary.ttl``), loaded once and looked up by slug."""
+
+from __future__ import annotations
+
+from functools import cache
+from importlib.resources import files
+from typing import NamedTuple
+
+from rdflib import Graph, Literal, URIRef
+
+from ontology.namespaces import HER, RDF, SKOS, bind_all
+
+__all__ = [
+    "SCHEMES",
+    "Concept",
+    "concept",
+    "concepts_in",
+    "load_crmdig_alignment",
+    "load_turtle",
+    "load_vocabulary",
+    "scheme_iri",
+    "slug_of",
+]
+
+# Facets a record draws concepts from, by scheme slug; the scheme's IRI is HER[slug].
+SCHEMES: tuple[str, ...] = (
+    "object-types",
+    "techniques",
+    "materials",
+    "patterns",
+    "motifs",
+    "styles",
+    "cross-sections",
+    "identifier-types",
+)
+
+
+class Concept(NamedTuple):
+    """A vocabulary concept: its IRI, English preferred label and the schemes it is in."""
+
+    iri: URIRef
+    label: str
+    schemes: frozenset[str]
+
+
+def load_turtle(name: str) -> Graph:
+    """Parse one of the Turtle files shipped in the ``ontology`` package.
+
+    Parameters
+    ----------
+    name : str
+        File name inside the package, e.g. ``"shapes.ttl"``.
+
+    Returns
+    -------
+    rdflib.Graph
+        A new graph with the project's prefixes bound.
+    """
+    text = files("ontology").joinpath(name).read_text(encoding="utf-8")
+    return bind_all(Graph()).parse(data=text, format="turtle")
+
+
+@cache
+def load_vocabulary() -> Graph:
+    """The vocabulary graph: concept schemes, concepts and the project's own terms.
+
+    Returns
+    -------
+    rdflib.Graph
+        Parsed once per process and shared: treat it as read-only (copy it to change it).
+    """
+    return load_turtle("vocabulary.ttl")
+
+
+@cache
+def load_crmdig_alignment() -> Graph:
+    """The owl equivalences between the two CRMdig namespaces (shared, read-only)."""
+    return load_turtle("crmdig_alignment.ttl")
+
+
+def scheme_iri(scheme_slug: str) -> URIRef:
+    """The IRI of a concept scheme, e.g. ``her:patterns``; ValueError if there is no such one.
+
+    Parameters
+    ----------
+    scheme_slug : str
+        One of :data:`SCHEMES`.
+
+    Returns
+    -------
+    rdflib.URIRef
+    """
+    if scheme_slug not in SCHEMES:
+        raise ValueError(f"no concept scheme {scheme_slug!r}; the schemes are {', '.join(SCHEMES)}")
+    return HER[scheme_slug]
+
+
+def slug_of(iri: URIRef) -> str | None:
+    """The slug of a project IRI (``her:egg-and-dart`` -> ``"egg-and-dart"``), else None."""
+    text = str(iri)
+    return text[len(HER) :] if text.startswith(str(HER)) else None
+
+
+@cache
+def _concepts() -> dict[str, Concept]:
+    graph = load_vocabulary()
+    index: dict[str, Concept] = {}
+    for iri in graph.subjects(RDF.type, SKOS.Concept):
+        assert isinstance(iri, URIRef)
+        slug = slug_of(iri)
+        if slug is None:
+            continue
+        labels = [o for o in graph.objects(iri, SKOS.prefLabel) if isinstance(o, Literal)]
+        english = [label for label in labels if label.language == "en"] or labels
+        schemes = frozenset(
+            scheme
+            for scheme in (slug_of(s) for s in graph.objects(iri, SKOS.inScheme))  # type: ignore[arg-type]
+            if scheme is not None
+        )
+        index[slug] = Concept(iri, str(english[0]) if english else slug, schemes)
+    return index
+
+
+def concept(slug: str, scheme_slug: str | None = None) -> URIRef | None:
+    """The IRI of the concept with this slug, or None if the vocabulary has no such concept.
+
+    Parameters
+    ----------
+    slug : str
+        The concept's ``skos:notation``, e.g. ``"egg-and-dart"``.
+    scheme_slug : str, optional
+        When given, only a concept in this scheme counts.
+
+    Returns
+    -------
+    rdflib.URIRef or None
+    """
+    found = _concepts().get(slug)
+    if found is None or (scheme_slug is not None and scheme_slug not in found.schemes):
+        return None
+    return found.iri
+
+
+def concepts_in(scheme_slug: str) -> dict[str, str]:
+    """Every concept of one scheme, as slug -> English preferred label, sorted by slug.
+
+    Parameters
+    ----------
+    scheme_slug : str
+        One of :data:`SCHEMES`, e.g. ``"materials"``.
+
+    Returns
+    -------
+    dict of str to str
+
+    Raises
+    ------
+    ValueError
+        If there is no such scheme.
+    """
+    scheme_iri(scheme_slug)
+    return {
+        slug: found.label
+        for slug, found in sorted(_concepts().items())
+        if scheme_slug in found.schemes
+    }

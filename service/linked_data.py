@@ -1,0 +1,46 @@
+"""One resource, several representations: JSON for applications, RDF for linked data."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from fastapi import Request
+from fastapi.responses import JSONResponse, Response
+from rdflib import Graph
+
+from ontology.namespaces import bind_all
+from service.errors import NotAcceptable
+from service.negotiation import choose
+
+JSON = "application/json"
+RDF_FORMATS = {  # media type -> rdflib serializer
+    "text/turtle": "turtle",
+    "application/ld+json": "json-ld",
+    "application/rdf+xml": "xml",
+    "application/n-triples": "nt",
+}
+OFFERS = [JSON, *RDF_FORMATS]
+NEGOTIATED_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {"content": {media: {} for media in RDF_FORMATS}},
+    406: {"description": "None of the offered representations is acceptable"},
+}
+
+
+def represent(
+    request: Request,
+    json_body: Callable[[], Any],
+    graph: Callable[[], Graph],
+    headers: dict[str, str] | None = None,
+) -> Response:
+    """JSON or one of the RDF serialisations, whichever the Accept header prefers."""
+    chosen = choose(request.headers.get("accept"), OFFERS)
+    if chosen is None:
+        raise NotAcceptable(f"this resource is available as {', '.join(OFFERS)}")
+    vary = {"Vary": "Accept", **(headers or {})}
+    if chosen == JSON:
+        return JSONResponse(json_body(), headers=vary)
+    rdf = graph()
+    bind_all(rdf)
+    body = rdf.serialize(format=RDF_FORMATS[chosen], encoding="utf-8")
+    return Response(body, media_type=chosen, headers=vary)

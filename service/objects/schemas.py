@@ -1,0 +1,46 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel
+
+from ontology.records import ObjectRecord
+from service.objects.models import HeritageObject
+
+
+class ObjectOut(BaseModel):
+    id: str
+    iri: str
+    version: int
+    record: ObjectRecord
+    created_at: datetime
+    updated_at: datetime
+    rdf_synced: bool | None = None  # after a write: did the triple store take it at once?
+    links: dict[str, str]
+
+    @classmethod
+    def of(cls, obj: HeritageObject, *, base: str, rdf_synced: bool | None = None) -> ObjectOut:
+        links = {"self": f"/objects/{obj.id}"}
+        if obj.made_from_id:
+            links["made_from"] = f"/objects/{obj.made_from_id}"
+        return cls(
+            id=obj.id,
+            iri=f"{base}objects/{obj.id}",
+            version=obj.version,
+            record=ObjectRecord.model_validate(obj.record),
+            created_at=obj.created_at,
+            updated_at=obj.updated_at,
+            rdf_synced=rdf_synced,
+            links=links,
+        )
+
+    def json(self) -> dict[str, Any]:  # type: ignore[override]
+        return self.model_dump(mode="json", exclude_none=True)
+
+
+class ObjectPage(BaseModel):
+    items: list[ObjectOut]
+    total: int
+    limit: int
+    offset: int

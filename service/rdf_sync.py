@@ -1,0 +1,188 @@
+"""Keeps the triple store's named graphs in step with the database (the system of record).
+
+Every change writes a `GraphOutbox` row in its own transaction. After the commit the change
+is pushed at once; if the store is down the row stays and the sweeper replays it later, and
+`heritage rdf rebuild` regenerates every graph from scratch. A push rebuilds the graph from
+the current rows, so replays are idempotent, and it holds the subject's row lock while it
+writes, so an older state can never overwrite a newer one in the store.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+
+from rdflib import Graph
+from sqlalchemy import delete, func, select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from ontology.mapping import (
+    derivation_graph,
+    file_iri,
+    object_iri,
+    record_to_graph,
+    scan_graph,
+    scan_iri,
+)
+from ontology.namespaces import HER
+from ontology.records import ObjectRecord
+from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
+from service import __version__
+from service.jobs.models import Job, JobFile
+from service.objects.models import GraphOutbox, HeritageObject
+from service.objects.repository import OutboxRepository
+from service.rdf.store import StoreRejected, StoreUnavailable, TripleStore
+from service.scans.models import Scan
+
+log = logging.getLogger(__name__)
+OBJECT, SCAN = "object", "scan"
+VOCABULARY_GRAPH = str(HER["graphs/vocabulary"])
+
+
+def graph_iri(base: str, subject_kind: str, subject_id: str) -> str:
+    iri = object_iri(base, subject_id) if subject_kind == OBJECT else scan_iri(base, subject_id)
+    return str(iri)
+
+
+def build_graph(session: Session, base: str, subject_kind: str, subject_id: str) -> Graph | None:
+    """The graph the store should hold for the subject now; None when the subject is gone."""
+    if subject_kind == OBJECT:
+        obj = session.get(HeritageObject, subject_id)
+        if obj is None:
+            return None
+        return record_to_graph(ObjectRecord.model_validate(obj.record), base=base, object_id=obj.id)
+    scan = session.get(Scan, subject_id)
+    if scan is None:
+        return None
+    graph = scan_graph(
+        base=base,
+        scan_id=scan.id,
+        filename=scan.filename,
+        sha256=scan.sha256,
+        media_type=scan.format,
+        size_bytes=scan.size_bytes,
+    )
+    derived = session.execute(
+        select(Job, JobFile).join(JobFile, JobFile.job_id == Job.id).where(Job.scan_id == scan.id)
+    )
+    for job, job_file in derived.tuples():
+        graph += derivation_graph(
+            base=base,
+            source=scan_iri(base, scan.id),
+            derivative=file_iri(base, job.id, job_file.name),
+            job_id=job.id,
+            kind=job.kind,
+            software_version=__version__,
+            label=f"{job.kind}: {job_file.name}",
+        )
+    return graph
+
+
+class GraphSync:
+    def __init__(self, store: TripleStore, sessions: sessionmaker[Session], base: str) -> None:
+        self.store = store
+        self.sessions = sessions
+        self.base = base
+
+    def publish_vocabulary(self) -> None:
+        """Put the concept schemes (and the CRMdig alignment) in the store, so queries can
+        use labels and schemes."""
+        graph = Graph()
+        graph += load_vocabulary()
+        graph += load_crmdig_alignment()
+        self.store.put_graph(VOCABULARY_GRAPH, graph.serialize(format="nt", encoding="utf-8"))
+
+    def push(self, entry_ids: Iterable[int]) -> bool:
+        """Write the graphs of these outbox entries; True when the store took all of them."""
+        all_pushed = True
+        for entry_id in entry_ids:
+            all_pushed &= self._push_one(entry_id)
+        return all_pushed
+
+    def push_new(self, records: Iterable[tuple[str, ObjectRecord]]) -> bool:
+        """Add the graphs of objects just created in bulk, in one store request, and clear
+        their outbox entries; on failure the entries stay for the replay."""
+        ids, quads = [], []
+        for object_id, record in records:
+            iri = graph_iri(self.base, OBJECT, object_id)
+            triples = record_to_graph(record, base=self.base, object_id=object_id).serialize(
+                format="nt", encoding="utf-8"
+            )
+            # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
+            suffix = f" <{iri}> .".encode()
+            quads += [line[:-2] + suffix for line in triples.splitlines() if line]
+            ids.append(object_id)
+        try:
+            self.store.add_quads(b"\n".join(quads) + b"\n")
+        except (StoreUnavailable, StoreRejected) as exc:
+            log.warning("bulk graph write failed (%s); the outbox will replay it", exc)
+            return False
+        with self.sessions() as session:
+            session.execute(
+                delete(GraphOutbox).where(
+                    GraphOutbox.subject_kind == OBJECT, GraphOutbox.subject_id.in_(ids)
+                )
+            )
+            session.commit()
+        return True
+
+    def replay(self, limit: int = 500) -> int:
+        """Push what earlier pushes could not; returns how many entries are still pending."""
+        with self.sessions() as session:
+            ids = [e.id for e in OutboxRepository(session).pending(limit)]
+        self.push(ids)
+        with self.sessions() as session:
+            return OutboxRepository(session).count()
+
+    def _push_one(self, entry_id: int) -> bool:
+        with self.sessions() as session:
+            # Take the write lock (SQLite) and the subject's row lock (PostgreSQL) first: a
+            # concurrent change of the subject waits until its older state is in the store.
+            claimed = session.execute(
+                update(GraphOutbox)
+                .where(GraphOutbox.id == entry_id)
+                .values(attempts=GraphOutbox.attempts + 1)
+            )
+            if claimed.rowcount != 1:  # type: ignore[attr-defined]
+                return True  # already replayed by someone else
+            entry = session.get(GraphOutbox, entry_id)
+            assert entry is not None
+            kind, subject_id = entry.subject_kind, entry.subject_id
+            model = HeritageObject if kind == OBJECT else Scan
+            session.execute(select(model.id).where(model.id == subject_id).with_for_update())
+            graph = build_graph(session, self.base, kind, subject_id)
+            iri = graph_iri(self.base, kind, subject_id)
+            try:
+                if graph is None:
+                    self.store.delete_graph(iri)
+                else:
+                    self.store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
+            except (StoreUnavailable, StoreRejected) as exc:
+                entry.last_error = f"{type(exc).__name__}: {exc}"[:1000]
+                session.commit()
+                log.warning("graph %s not written (%s); it will be replayed", iri, exc)
+                return False
+            OutboxRepository(session).done(kind, subject_id, entry_id)
+            session.commit()
+            return True
+
+    def rebuild(self) -> int:
+        """Drop every graph and write each one again from the database; returns the count."""
+        with self.sessions() as session:
+            # Entries written after this point describe changes this rebuild may not see.
+            last_entry = session.scalar(select(func.max(GraphOutbox.id))) or 0
+        self.store.update("DROP SILENT ALL")
+        self.publish_vocabulary()
+        with self.sessions() as session:
+            subjects = [(OBJECT, i) for i in session.scalars(select(HeritageObject.id))]
+            subjects += [(SCAN, i) for i in session.scalars(select(Scan.id))]
+            for kind, subject_id in subjects:
+                graph = build_graph(session, self.base, kind, subject_id)
+                if graph is not None:
+                    self.store.put_graph(
+                        graph_iri(self.base, kind, subject_id),
+                        graph.serialize(format="nt", encoding="utf-8"),
+                    )
+            session.execute(delete(GraphOutbox).where(GraphOutbox.id <= last_entry))
+            session.commit()
+        return len(subjects)
