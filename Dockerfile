@@ -4,6 +4,7 @@ COPY pyproject.toml README.md alembic.ini ./
 COPY service service
 COPY workers workers
 COPY migrations migrations
+COPY ontology ontology
 RUN pip install --no-cache-dir .
 ENV HERITAGE_DATA_DIR=/data
 VOLUME /data

@@ -6,6 +6,8 @@ x-heritage-env: &heritage-env
   HERITAGE_BROKER_URL: redis://redis:6379/0
   HERITAGE_DATA_DIR: /data
   HERITAGE_EMBEDDED_WORKER: "false"
+  HERITAGE_SPARQL_URL: http://triplestore:7878
+  HERITAGE_BASE_IRI: http://localhost:8000/
 
 services:
   postgres:
@@ -33,6 +35,19 @@ services:
       timeout: 3s
       retries: 20
 
+  triplestore:
+    # Oxigraph server, from the same image (the oxigraph package ships the binary). A union
+    # default graph lets researchers query the whole collection without GRAPH clauses.
+    build: .
+    command: ["oxigraph", "serve", "--location", "/store", "--bind", "0.0.0.0:7878",
+              "--union-default-graph", "--timeout-s", "10"]
+    volumes: [triples:/store]
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:7878/query?query=ASK%7B%7D', timeout=3)"]
+      interval: 10s
+      timeout: 5s
+      retries: 10
+
   migrate:
     build: .
     command: ["heritage", "migrate"]
@@ -50,6 +65,7 @@ services:
     depends_on:
       migrate: {condition: service_completed_successfully}
       redis: {condition: service_healthy}
+      triplestore: {condition: service_healthy}
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=3)"]
       interval: 10s
@@ -73,6 +89,7 @@ services:
       retries: 3
 
 volumes:
+  triples:
   pgdata:
   redisdata:
   blobs:

@@ -26,6 +26,7 @@ from collections.abc import Iterable
 from datetime import datetime
 from decimal import Decimal
 from typing import Literal as TypingLiteral
+from typing import Protocol
 from urllib.parse import quote, unquote, urlsplit
 
 from rdflib import Graph, Literal, Node, URIRef
@@ -169,6 +170,20 @@ def device_iri(base: str, name: str) -> URIRef:
     return URIRef(f"{_root(base)}devices/{name_slug(name)}")
 
 
+Triple = tuple[Node, Node, Node]
+
+
+class TripleSink(Protocol):
+    """Where the builders put triples: an rdflib graph, or a plain list (`_TripleList`)."""
+
+    def add(self, triple: Triple, /) -> object: ...
+
+
+class _TripleList(list[Triple]):
+    def add(self, triple: Triple, /) -> None:
+        self.append(triple)
+
+
 def _part(owner: URIRef, fragment: str) -> URIRef:
     return URIRef(f"{owner}#{fragment}")
 
@@ -188,7 +203,7 @@ def _partial_date_literal(value: str) -> Literal:
 
 
 def _add_time_span(
-    graph: Graph, owner: URIRef, span: URIRef, begin: Literal | None, end: Literal | None
+    graph: TripleSink, owner: URIRef, span: URIRef, begin: Literal | None, end: Literal | None
 ) -> None:
     graph.add((owner, P4_HAS_TIME_SPAN, span))
     graph.add((span, RDF.type, E52_TIME_SPAN))
@@ -198,14 +213,14 @@ def _add_time_span(
         graph.add((span, CRM.P82b_end_of_the_end, end))
 
 
-def _add_named(graph: Graph, node: URIRef, node_type: URIRef, name: str) -> URIRef:
+def _add_named(graph: TripleSink, node: URIRef, node_type: URIRef, name: str) -> URIRef:
     graph.add((node, RDF.type, node_type))
     graph.add((node, RDFS.label, Literal(name)))
     return node
 
 
 def _add_visual_item(
-    graph: Graph, obj: URIRef, item: URIRef, role: URIRef, types: Iterable[URIRef]
+    graph: TripleSink, obj: URIRef, item: URIRef, role: URIRef, types: Iterable[URIRef]
 ) -> None:
     graph.add((obj, CRM.P65_shows_visual_item, item))
     graph.add((item, RDF.type, CRM.E36_Visual_Item))
@@ -239,6 +254,15 @@ def record_to_graph(record: ObjectRecord, *, base: str, object_id: str) -> Graph
         Check it with :func:`ontology.validation.validate`.
     """
     graph = bind_all(Graph())
+    for triple in record_to_triples(record, base=base, object_id=object_id):
+        graph.add(triple)
+    return graph
+
+
+def record_to_triples(record: ObjectRecord, *, base: str, object_id: str) -> list[Triple]:
+    """The triples of :func:`record_to_graph` as a list, for writing many records at once:
+    an rdflib graph's indexes cost more than the mapping itself."""
+    graph = _TripleList()
     obj = object_iri(base, object_id)
     graph.add((obj, RDF.type, E22_HUMAN_MADE_OBJECT))
     graph.add((obj, CRM.P2_has_type, HER[record.kind]))
@@ -296,7 +320,7 @@ def record_to_graph(record: ObjectRecord, *, base: str, object_id: str) -> Graph
     return graph
 
 
-def _add_production(graph: Graph, obj: URIRef, record: ObjectRecord, base: str) -> None:
+def _add_production(graph: TripleSink, obj: URIRef, record: ObjectRecord, base: str) -> None:
     production = _part(obj, "production")
     graph.add((production, RDF.type, CRM.E12_Production))
     graph.add((production, CRM.P108_has_produced, obj))
@@ -319,7 +343,7 @@ def _add_production(graph: Graph, obj: URIRef, record: ObjectRecord, base: str) 
         graph.add((production, CRM.P32_used_general_technique, HER[technique]))
 
 
-def _add_digitization(graph: Graph, obj: URIRef, link: ScanLink, base: str) -> None:
+def _add_digitization(graph: TripleSink, obj: URIRef, link: ScanLink, base: str) -> None:
     fragment = f"digitization-{quote(link.scan, safe='')}"
     digitization = _part(obj, fragment)
     scan = scan_iri(base, link.scan)

@@ -34,6 +34,9 @@ from service.vocabulary_routes import router as vocabulary_router
 log = logging.getLogger(__name__)
 
 
+OUTBOX_GRACE_SECONDS = 30.0  # a younger outbox entry is still being pushed by its writer
+
+
 class JobSweeper(threading.Thread):
     """Republishes jobs no worker is running: unpublished, long queued, or with a dead worker.
 
@@ -47,7 +50,7 @@ class JobSweeper(threading.Thread):
 
     def sweep_once(self) -> int:
         state = self.app.state
-        state.graph_sync.replay()
+        state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS)
         with state.session_factory() as session:
             due = JobService(session, None, state.settings).sweep()
             session.commit()

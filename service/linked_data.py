@@ -11,7 +11,7 @@ from rdflib import Graph
 
 from ontology.namespaces import bind_all
 from service.errors import NotAcceptable
-from service.negotiation import choose
+from service.negotiation import negotiate
 
 JSON = "application/json"
 RDF_FORMATS = {  # media type -> rdflib serializer
@@ -34,7 +34,7 @@ def represent(
     headers: dict[str, str] | None = None,
 ) -> Response:
     """JSON or one of the RDF serialisations, whichever the Accept header prefers."""
-    chosen = choose(request.headers.get("accept"), OFFERS)
+    chosen = negotiate(request.headers.get("accept"), OFFERS)
     if chosen is None:
         raise NotAcceptable(f"this resource is available as {', '.join(OFFERS)}")
     vary = {"Vary": "Accept", **(headers or {})}

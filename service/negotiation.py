@@ -1,58 +1,55 @@
-"""HTTP content negotiation: pick the best offered media type for an Accept header."""
+"""HTTP content negotiation: the offered media type an Accept header prefers."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Mapping, Sequence
 
 
-class MediaRange(NamedTuple):
-    type: str
-    subtype: str
-    q: float
-    specificity: int  # */* < type/* < type/subtype, for tie-breaking
+def negotiate(
+    accept: str | None, offers: Sequence[str], aliases: Mapping[str, str] | None = None
+) -> str | None:
+    """The offer the ``Accept`` header prefers, or ``None`` when it admits none.
 
-
-def parse_accept(header: str | None) -> list[MediaRange]:
-    """The media ranges of an Accept header; a missing or empty header accepts anything."""
-    if not header or not header.strip():
-        return [MediaRange("*", "*", 1.0, 0)]
-    ranges = []
-    for part in header.split(","):
-        media, *params = (p.strip() for p in part.split(";"))
-        if "/" not in media:
+    Each offer takes the q-value of the most specific range that matches it (exact type,
+    then an alias of it, then ``type/*``, then ``*/*``); the highest q wins, ties go to the
+    earlier offer, q=0 excludes. No header, or an empty one, admits the first offer.
+    """
+    if accept is None or not accept.strip():
+        return offers[0]
+    aliases = aliases or {}
+    best: dict[str, tuple[int, float]] = {}  # offer -> (specificity, q)
+    for item in accept.split(","):
+        media_range, *parameters = item.split(";")
+        media_range = media_range.strip().lower()
+        if "/" not in media_range:
             continue
-        type_, subtype = (s.strip().lower() for s in media.split("/", 1))
-        q = 1.0
-        for param in params:
-            name, _, value = param.partition("=")
+        quality = 1.0
+        for parameter in parameters:
+            name, _, value = parameter.partition("=")
             if name.strip().lower() == "q":
                 try:
-                    q = min(max(float(value), 0.0), 1.0)
+                    quality = min(max(float(value), 0.0), 1.0)
                 except ValueError:
-                    q = 0.0
-        specificity = 0 if type_ == "*" else (1 if subtype == "*" else 2)
-        ranges.append(MediaRange(type_, subtype, q, specificity))
-    return ranges
-
-
-def _quality(offer: str, ranges: list[MediaRange]) -> float:
-    """q of the most specific range that matches ``offer`` (RFC 9110 §12.5.1)."""
-    type_, subtype = offer.lower().split("/", 1)
-    best: MediaRange | None = None
-    for r in ranges:
-        if (
-            (r.type in ("*", type_))
-            and (r.subtype in ("*", subtype))
-            and (best is None or r.specificity > best.specificity)
-        ):
-            best = r
-    return best.q if best else 0.0
-
-
-def choose(header: str | None, offers: list[str]) -> str | None:
-    """The offer with the highest q (ties: the earlier offer, i.e. the server's preference);
-    None when nothing offered is acceptable (answer 406)."""
-    ranges = parse_accept(header)
-    scored = [(_quality(offer, ranges), -i, offer) for i, offer in enumerate(offers)]
-    q, _, offer = max(scored)
-    return offer if q > 0 else None
+                    quality = -1.0  # a malformed element is ignored
+        if quality < 0:
+            continue
+        kind = media_range.partition("/")[0]
+        for offer in offers:
+            if media_range == offer:
+                specificity = 4
+            elif aliases.get(media_range) == offer:
+                specificity = 3
+            elif media_range == f"{kind}/*" and offer.startswith(f"{kind}/"):
+                specificity = 2
+            elif media_range == "*/*":
+                specificity = 1
+            else:
+                continue
+            if specificity > best.get(offer, (0, 0.0))[0]:
+                best[offer] = (specificity, quality)
+    chosen, chosen_quality = None, 0.0
+    for offer in offers:
+        quality = best.get(offer, (0, 0.0))[1]
+        if quality > chosen_quality:
+            chosen, chosen_quality = offer, quality
+    return chosen

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable
+from datetime import timedelta
 
 from rdflib import Graph
+from rdflib.plugins.serializers.nt import _nt_row  # N-Triples escaping, without a graph
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -21,6 +23,7 @@ from ontology.mapping import (
     file_iri,
     object_iri,
     record_to_graph,
+    record_to_triples,
     scan_graph,
     scan_iri,
 )
@@ -28,6 +31,7 @@ from ontology.namespaces import HER
 from ontology.records import ObjectRecord
 from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
 from service import __version__
+from service.db import utcnow
 from service.jobs.models import Job, JobFile
 from service.objects.models import GraphOutbox, HeritageObject
 from service.objects.repository import OutboxRepository
@@ -99,21 +103,24 @@ class GraphSync:
             all_pushed &= self._push_one(entry_id)
         return all_pushed
 
-    def push_new(self, records: Iterable[tuple[str, ObjectRecord]]) -> bool:
-        """Add the graphs of objects just created in bulk, in one store request, and clear
-        their outbox entries; on failure the entries stay for the replay."""
+    def new_graphs(self, records: Iterable[tuple[str, ObjectRecord]]) -> tuple[list[str], bytes]:
+        """The ids and the N-Quads of objects just created in bulk (see `store_new`)."""
         ids, quads = [], []
         for object_id, record in records:
-            iri = graph_iri(self.base, OBJECT, object_id)
-            triples = record_to_graph(record, base=self.base, object_id=object_id).serialize(
-                format="nt", encoding="utf-8"
-            )
             # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
-            suffix = f" <{iri}> .".encode()
-            quads += [line[:-2] + suffix for line in triples.splitlines() if line]
+            suffix = f" <{graph_iri(self.base, OBJECT, object_id)}> .\n"
+            quads += [
+                _nt_row(t)[:-3] + suffix
+                for t in record_to_triples(record, base=self.base, object_id=object_id)
+            ]
             ids.append(object_id)
+        return ids, "".join(quads).encode()
+
+    def store_new(self, ids: list[str], nquads: bytes) -> bool:
+        """Add new objects' graphs in one store request and clear their outbox entries; on
+        failure the entries stay, and the replay replaces whatever part was written."""
         try:
-            self.store.add_quads(b"\n".join(quads) + b"\n")
+            self.store.add_quads(nquads, bulk=True)
         except (StoreUnavailable, StoreRejected) as exc:
             log.warning("bulk graph write failed (%s); the outbox will replay it", exc)
             return False
@@ -126,10 +133,14 @@ class GraphSync:
             session.commit()
         return True
 
-    def replay(self, limit: int = 500) -> int:
-        """Push what earlier pushes could not; returns how many entries are still pending."""
+    def replay(self, limit: int = 500, *, older_than_seconds: float = 0.0) -> int:
+        """Push what earlier pushes could not; returns how many entries are still pending.
+
+        The sweeper leaves young entries alone: their own request or import is pushing them.
+        """
         with self.sessions() as session:
-            ids = [e.id for e in OutboxRepository(session).pending(limit)]
+            cutoff = utcnow() - timedelta(seconds=older_than_seconds)
+            ids = [e.id for e in OutboxRepository(session).pending(limit, created_before=cutoff)]
         self.push(ids)
         with self.sessions() as session:
             return OutboxRepository(session).count()

@@ -51,7 +51,8 @@ class Settings(BaseSettings):
         "empty: `heritage serve` starts an Oxigraph child with its data under data/oxigraph",
     )
     sparql_timeout_seconds: float = Field(default=10.0, gt=0)
-    sparql_max_rows: int = Field(default=10_000, ge=1)
+    sparql_max_rows: int = Field(default=10_000, ge=0, description="0: no limit")
+    sparql_max_result_bytes: int = Field(default=64 * 1024**2, ge=1024)
 
     job_heartbeat_seconds: float = Field(default=10.0, gt=0)
     job_stale_seconds: float = Field(default=60.0, gt=0)

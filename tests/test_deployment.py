@@ -20,7 +20,7 @@ def _compose() -> dict:  # type: ignore[type-arg]
 
 def test_compose_runs_api_workers_database_and_broker_with_healthchecks() -> None:
     services = _compose()["services"]
-    assert {"api", "worker", "postgres", "redis", "migrate"} <= set(services)
+    assert {"api", "worker", "postgres", "redis", "migrate", "triplestore"} <= set(services)
     for name, service in services.items():
         if name != "migrate":
             assert "healthcheck" in service, name

@@ -18,6 +18,7 @@ import io
 import re
 import uuid
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Any, NamedTuple
@@ -305,53 +306,65 @@ def run_import(
     batch_size: int = 1000,
     progress: Callable[[int], None] | None = None,
 ) -> ImportResult:
-    """Write a checked plan in batches (each one transaction, its graphs in one store request)."""
+    """Write a checked plan in batches: each batch one transaction, its graphs one store
+    request. The store loads a batch while the next one is prepared (the two use different
+    cores)."""
     if not plan.ok:
         raise ValueError("the plan has problems; fix them before importing")
     pending = 0
-    for start in range(0, len(plan.rows), batch_size):
-        batch = plan.rows[start : start + batch_size]
-        now = utcnow()
-        with sessions() as session:
-            session.execute(
-                insert(HeritageObject),
-                [
-                    {
-                        "id": object_id,
-                        "kind": r.kind,
-                        "title": r.title,
-                        "accession_id": accession_of(r),
-                        "made_from_id": r.made_from,
-                        "record": _dump(r),
-                        "version": 1,
-                        "created_at": now,
-                        "updated_at": now,
-                    }
-                    for _, object_id, r in batch
-                ],
-            )
-            links = [
-                {"object_id": object_id, "scan_id": link.scan}
-                for _, object_id, r in batch
-                for link in r.scans
-            ]
-            if links:
-                session.execute(insert(ObjectScan), links)
-            session.execute(
-                insert(GraphOutbox),
-                [
-                    {
-                        "subject_kind": OBJECT,
-                        "subject_id": object_id,
-                        "attempts": 0,
-                        "created_at": now,
-                    }
-                    for _, object_id, _ in batch
-                ],
-            )
-            session.commit()
-        if not sync.push_new([(object_id, record) for _, object_id, record in batch]):
-            pending += len(batch)
-        if progress is not None:
-            progress(len(batch))
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="graph-load") as loader:
+        loading: Future[bool] | None = None
+        loading_size = 0
+        for start in range(0, len(plan.rows), batch_size):
+            batch = plan.rows[start : start + batch_size]
+            _insert_batch(sessions, batch)
+            ids, nquads = sync.new_graphs((object_id, record) for _, object_id, record in batch)
+            if loading is not None:
+                pending += 0 if loading.result() else loading_size
+                if progress is not None:
+                    progress(loading_size)
+            loading, loading_size = loader.submit(sync.store_new, ids, nquads), len(batch)
+        if loading is not None:
+            pending += 0 if loading.result() else loading_size
+            if progress is not None:
+                progress(loading_size)
     return ImportResult(len(plan.rows), plan.unchanged, pending)
+
+
+def _insert_batch(
+    sessions: sessionmaker[Session], batch: list[tuple[int, str, ObjectRecord]]
+) -> None:
+    now = utcnow()
+    with sessions() as session:
+        session.execute(
+            insert(HeritageObject),
+            [
+                {
+                    "id": object_id,
+                    "kind": r.kind,
+                    "title": r.title,
+                    "accession_id": accession_of(r),
+                    "made_from_id": r.made_from,
+                    "record": _dump(r),
+                    "version": 1,
+                    "created_at": now,
+                    "updated_at": now,
+                }
+                for _, object_id, r in batch
+            ],
+        )
+        links = [
+            {"object_id": object_id, "scan_id": link.scan}
+            for _, object_id, r in batch
+            for link in r.scans
+        ]
+        if links:
+            session.execute(insert(ObjectScan), links)
+        session.execute(
+            insert(GraphOutbox),
+            [
+                {"subject_kind": OBJECT, "subject_id": object_id, "attempts": 0, "created_at": now}
+                for _, object_id, _ in batch
+            ],
+        )
+        session.commit()

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from datetime import datetime
 
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
@@ -98,8 +99,13 @@ class OutboxRepository:
         self.session.flush()
         return entry
 
-    def pending(self, limit: int = 500) -> Sequence[GraphOutbox]:
-        return self.session.scalars(select(GraphOutbox).order_by(GraphOutbox.id).limit(limit)).all()
+    def pending(
+        self, limit: int = 500, *, created_before: datetime | None = None
+    ) -> Sequence[GraphOutbox]:
+        query = select(GraphOutbox)
+        if created_before is not None:
+            query = query.where(GraphOutbox.created_at < created_before)
+        return self.session.scalars(query.order_by(GraphOutbox.id).limit(limit)).all()
 
     def get_many(self, ids: Iterable[int]) -> Sequence[GraphOutbox]:
         return self.session.scalars(select(GraphOutbox).where(GraphOutbox.id.in_(list(ids)))).all()

@@ -199,12 +199,15 @@ class TripleStore:
             auth=auth,
         )
         self._async_store: AsyncTripleStore | None = None
+        self.bulk_load_without_transaction = False  # the server takes ?no_transaction
 
     @classmethod
     def for_oxigraph(cls, base_url: str, **options: Any) -> Self:
         """A client of ``oxigraph serve`` listening at ``base_url``."""
         endpoints = StoreEndpoints.oxigraph(base_url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        store = cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        store.bulk_load_without_transaction = True
+        return store
 
     @classmethod
     def for_fuseki(cls, dataset_url: str, **options: Any) -> Self:
@@ -270,7 +273,12 @@ class TripleStore:
         )
 
     def add_quads(
-        self, nquads: bytes, media_type: str = N_QUADS, *, timeout_seconds: float | None = None
+        self,
+        nquads: bytes,
+        media_type: str = N_QUADS,
+        *,
+        bulk: bool = False,
+        timeout_seconds: float | None = None,
     ) -> None:
         """Add quads (each naming its graph) to the dataset, in one request.
 
@@ -282,6 +290,9 @@ class TripleStore:
         ----------
         nquads
             The quads, as ``media_type``: N-Quads (or TriG).
+        bulk
+            Oxigraph only: load without a transaction (~1.5x faster; a failure may leave part
+            of the batch, which the caller must then replace, e.g. by replaying its outbox).
         timeout_seconds
             Time allowed for this request, when a large batch needs more than the default.
         """
@@ -289,6 +300,7 @@ class TripleStore:
             "POST",
             self.endpoints.gsp_url,
             "add quads",
+            params={"no_transaction": ""} if bulk and self.bulk_load_without_transaction else None,
             content=nquads,
             headers={"Content-Type": media_type},
             timeout_seconds=timeout_seconds,
