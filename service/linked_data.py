@@ -40,7 +40,10 @@ def represent(
     vary = {"Vary": "Accept", **(headers or {})}
     if chosen == JSON:
         return JSONResponse(json_body(), headers=vary)
-    rdf = graph()
-    bind_all(rdf)
-    body = rdf.serialize(format=RDF_FORMATS[chosen], encoding="utf-8")
-    return Response(body, media_type=chosen, headers=vary)
+    return rdf_response(graph(), chosen, vary)
+
+
+def rdf_response(graph: Graph, media_type: str, headers: dict[str, str] | None = None) -> Response:
+    bind_all(graph)
+    body = graph.serialize(format=RDF_FORMATS[media_type], encoding="utf-8")
+    return Response(body, media_type=media_type, headers=headers or {"Vary": "Accept"})

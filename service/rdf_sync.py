@@ -70,16 +70,24 @@ def build_graph(session: Session, base: str, subject_kind: str, subject_id: str)
         select(Job, JobFile).join(JobFile, JobFile.job_id == Job.id).where(Job.scan_id == scan.id)
     )
     for job, job_file in derived.tuples():
-        graph += derivation_graph(
-            base=base,
-            source=scan_iri(base, scan.id),
-            derivative=file_iri(base, job.id, job_file.name),
-            job_id=job.id,
-            kind=job.kind,
-            software_version=__version__,
-            label=f"{job.kind}: {job_file.name}",
-        )
+        graph += derived_file_graph(base, job, job_file)
     return graph
+
+
+def derived_file_graph(base: str, job: Job, job_file: JobFile) -> Graph:
+    """A job's result file as a D9 Data Object derived from the job's scan by this software."""
+    if job.scan_id is None:
+        return Graph()
+    return derivation_graph(
+        base=base,
+        source=scan_iri(base, job.scan_id),
+        derivative=file_iri(base, job.id, job_file.name),
+        job_id=job.id,
+        kind=job.kind,
+        software_version=__version__,
+        label=f"{job.kind}: {job_file.name}",
+        when=job.finished_at,
+    )
 
 
 class GraphSync:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+from SPARQLWrapper import JSON, SPARQLWrapper
 
 from tests.support.real_data import LAURANA
 from tests.support.serve import Serve, wait_for
@@ -36,6 +37,15 @@ def test_upload_ingest_ready_over_real_http(tmp_path: Path) -> None:
         original = httpx.get(f"{serve.url}/scans/{scan_id}/file", timeout=30)
         assert original.content == LAURANA.read_bytes()
         assert (tmp_path / "data" / "heritage.sqlite3").is_file()  # the embedded default
+        assert (tmp_path / "data" / "oxigraph").is_dir()  # and its triple store
+        # A researcher's SPARQL client against the running service finds the scan.
+        sparql = SPARQLWrapper(f"{serve.url}/sparql")
+        sparql.setQuery(
+            "PREFIX crmdig: <http://www.cidoc-crm.org/extensions/crmdig/> "
+            f"ASK {{ <http://127.0.0.1:8000/scans/{scan_id}> a crmdig:D9_Data_Object }}"
+        )
+        sparql.setReturnFormat(JSON)
+        assert sparql.query().convert()["boolean"] is True
     finally:
         serve.stop()
 

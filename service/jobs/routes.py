@@ -2,14 +2,17 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import FileResponse
 
 from service.deps import BlobsDep, SessionDep, SettingsDep
-from service.errors import NotFound, problem_responses
+from service.errors import NotAcceptable, NotFound, problem_responses
 from service.jobs.models import JobStatus
 from service.jobs.schemas import JobOut, JobPage
 from service.jobs.service import JobService
+from service.linked_data import NEGOTIATED_RESPONSES, RDF_FORMATS, rdf_response
+from service.negotiation import negotiate
+from service.rdf_sync import derived_file_graph
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -36,12 +39,27 @@ def get_job(job_id: str, session: SessionDep, settings: SettingsDep) -> JobOut:
 
 
 @router.get(
-    "/{job_id}/files/{name}", response_class=FileResponse, responses=problem_responses(NotFound)
+    "/{job_id}/files/{name}",
+    response_class=FileResponse,
+    responses={**NEGOTIATED_RESPONSES, **problem_responses(NotFound)},
 )
 def get_job_file(
-    job_id: str, name: str, session: SessionDep, settings: SettingsDep, blobs: BlobsDep
-) -> FileResponse:
+    job_id: str,
+    name: str,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
+    blobs: BlobsDep,
+) -> Response:
+    """The file; or, when `Accept` prefers RDF, its provenance (a CRMdig D9 Data Object made
+    by a D3 Formal Derivation of the scan, with this software and version)."""
     job_file = JobService(session, None, settings).file(job_id, name)
+    offers = [job_file.media_type, *RDF_FORMATS]
+    chosen = negotiate(request.headers.get("accept"), offers)
+    if chosen is None:
+        raise NotAcceptable(f"this resource is available as {', '.join(offers)}")
+    if chosen != job_file.media_type:
+        return rdf_response(derived_file_graph(settings.base_iri, job_file.job, job_file), chosen)
     path = blobs.path(job_file.sha256)
     if not path.is_file():
         raise NotFound(f"the blob of {name!r} is missing from the store")

@@ -161,3 +161,28 @@ def test_reingest_returns_a_job_location(client, auth, worker, tmp_path) -> None
     )
     assert client.get(f"/scans/{scan_id}").json()["status"] == "ready"
     assert client.get("/jobs", params={"scan_id": scan_id}).json()["total"] == 2
+
+
+def test_derived_file_iri_negotiates_its_provenance(client, auth, worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from rdflib import Graph, URIRef
+
+    from ontology.namespaces import CRMDIG
+
+    scan = wait_ingested(client, upload(client, auth, _box_files(tmp_path)["obj"]).json()["id"])
+    job = client.get(scan["links"]["ingest_job"]).json()
+    href = job["files"][0]["href"]
+    assert client.get(href).json()["vertex_count"] == scan["vertex_count"]  # the file itself
+    turtle = client.get(href, headers={"Accept": "text/turtle"})
+    assert turtle.status_code == 200 and turtle.headers["content-type"].startswith("text/turtle")
+    graph = Graph().parse(data=turtle.content, format="turtle")
+    base = client.app.state.settings.base_iri  # type: ignore[attr-defined]
+    derivation = graph.value(
+        predicate=CRMDIG["L22_created_derivative"], object=URIRef(f"{base}{href.lstrip('/')}")
+    )
+    assert (
+        derivation,
+        CRMDIG["L21_used_as_derivation_source"],
+        URIRef(f"{base}scans/{scan['id']}"),
+    ) in graph
+    assert graph.value(derivation, CRMDIG["L23_used_software_or_firmware"]) is not None
+    assert client.get(href, headers={"Accept": "image/png"}).status_code == 406
