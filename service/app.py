@@ -15,6 +15,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
+from service.assignments.routes import router as assignments_router
 from service.blobs import BlobStore
 from service.db import make_engine, make_session_factory
 from service.errors import install_problem_handlers
@@ -136,6 +137,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
     app.include_router(jobs_router)
     app.include_router(keys_router)
     app.include_router(objects_router)
+    app.include_router(assignments_router)
     app.include_router(sparql_router)
     app.include_router(vocabulary_router)
 

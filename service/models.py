@@ -1,8 +1,18 @@
 """Every mapped class, imported once so the metadata (and Alembic) sees all tables."""
 
+from service.assignments.models import AttributeAssignment
 from service.jobs.models import Job, JobFile
 from service.keys.models import ApiKey
 from service.objects.models import GraphOutbox, HeritageObject, ObjectScan
 from service.scans.models import Scan
 
-__all__ = ["ApiKey", "GraphOutbox", "HeritageObject", "Job", "JobFile", "ObjectScan", "Scan"]
+__all__ = [
+    "AttributeAssignment",
+    "ApiKey",
+    "GraphOutbox",
+    "HeritageObject",
+    "Job",
+    "JobFile",
+    "ObjectScan",
+    "Scan",
+]

@@ -19,6 +19,7 @@ from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from ontology.mapping import (
+    assignment_iri,
     derivation_graph,
     file_iri,
     object_iri,
@@ -31,6 +32,7 @@ from ontology.namespaces import HER
 from ontology.records import ObjectRecord
 from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
 from service import __version__
+from service.assignments.models import AttributeAssignment
 from service.db import utcnow
 from service.jobs.models import Job, JobFile
 from service.objects.models import GraphOutbox, HeritageObject
@@ -39,13 +41,15 @@ from service.rdf.store import StoreRejected, StoreUnavailable, TripleStore
 from service.scans.models import Scan
 
 log = logging.getLogger(__name__)
-OBJECT, SCAN = "object", "scan"
+OBJECT, SCAN, ASSIGNMENT = "object", "scan", "assignment"
 VOCABULARY_GRAPH = str(HER["graphs/vocabulary"])
 
 
+SUBJECT_IRI = {OBJECT: object_iri, SCAN: scan_iri, ASSIGNMENT: assignment_iri}
+
+
 def graph_iri(base: str, subject_kind: str, subject_id: str) -> str:
-    iri = object_iri(base, subject_id) if subject_kind == OBJECT else scan_iri(base, subject_id)
-    return str(iri)
+    return str(SUBJECT_IRI[subject_kind](base, subject_id))
 
 
 def build_graph(session: Session, base: str, subject_kind: str, subject_id: str) -> Graph | None:
@@ -55,6 +59,11 @@ def build_graph(session: Session, base: str, subject_kind: str, subject_id: str)
         if obj is None:
             return None
         return record_to_graph(ObjectRecord.model_validate(obj.record), base=base, object_id=obj.id)
+    if subject_kind == ASSIGNMENT:
+        from service.assignments.service import assignment_graph
+
+        assignment = session.get(AttributeAssignment, subject_id)
+        return None if assignment is None else assignment_graph(base, assignment)
     scan = session.get(Scan, subject_id)
     if scan is None:
         return None
@@ -167,8 +176,10 @@ class GraphSync:
             entry = session.get(GraphOutbox, entry_id)
             assert entry is not None
             kind, subject_id = entry.subject_kind, entry.subject_id
-            model = HeritageObject if kind == OBJECT else Scan
-            session.execute(select(model.id).where(model.id == subject_id).with_for_update())
+            key = {OBJECT: HeritageObject.id, SCAN: Scan.id, ASSIGNMENT: AttributeAssignment.id}[
+                kind
+            ]
+            session.execute(select(key).where(key == subject_id).with_for_update())
             graph = build_graph(session, self.base, kind, subject_id)
             iri = graph_iri(self.base, kind, subject_id)
             try:
@@ -195,6 +206,7 @@ class GraphSync:
         with self.sessions() as session:
             subjects = [(OBJECT, i) for i in session.scalars(select(HeritageObject.id))]
             subjects += [(SCAN, i) for i in session.scalars(select(Scan.id))]
+            subjects += [(ASSIGNMENT, i) for i in session.scalars(select(AttributeAssignment.id))]
             for kind, subject_id in subjects:
                 graph = build_graph(session, self.base, kind, subject_id)
                 if graph is not None:

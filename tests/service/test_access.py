@@ -27,6 +27,7 @@ PUBLIC_READS = {
     ("GET", "/vocabulary"),
     ("GET", "/sparql"),
     ("POST", "/sparql"),
+    ("GET", "/assignments"),
 }
 PROTECTED = {
     ("POST", "/scans"): Permission.write_collection,
@@ -37,6 +38,9 @@ PROTECTED = {
     ("DELETE", "/keys/{key_id}"): Permission.manage_keys,
     ("POST", "/objects"): Permission.write_collection,
     ("POST", "/objects/import"): Permission.write_collection,
+    ("POST", "/assignments"): Permission.analyse,
+    ("POST", "/assignments/{assignment_id}/accept"): Permission.write_collection,
+    ("POST", "/assignments/{assignment_id}/reject"): Permission.write_collection,
     ("PUT", "/objects/{object_id}"): Permission.write_collection,
     ("PATCH", "/objects/{object_id}"): Permission.write_collection,
     ("DELETE", "/objects/{object_id}"): Permission.write_collection,
@@ -66,7 +70,7 @@ def test_role_table_matches_the_permissions_module() -> None:
 
 def _call(client: TestClient, method: str, path: str, headers: dict[str, str]) -> int:
     url = path.replace("{scan_id}", MISSING).replace("{key_id}", MISSING)
-    url = url.replace("{object_id}", MISSING)
+    url = url.replace("{object_id}", MISSING).replace("{assignment_id}", MISSING)
     if (method, path) == ("POST", "/scans"):
         return client.post(url, headers=headers, files={"file": ("a.ply", b"ply\n")}).status_code
     if (method, path) == ("POST", "/keys"):

@@ -1,0 +1,86 @@
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request, status
+from fastapi.responses import JSONResponse
+
+from service.assignments.models import ReviewStatus
+from service.assignments.schemas import AssignmentIn, AssignmentOut
+from service.assignments.service import AssignmentService, Reviewed
+from service.deps import AnalystKey, CuratorKey, SessionDep, SettingsDep
+from service.errors import Conflict, Forbidden, Invalid, NotFound, Unauthorized, problem_responses
+
+router = APIRouter(prefix="/assignments", tags=["assignments"])
+WRITE_ERRORS = problem_responses(Unauthorized, Forbidden, Invalid, NotFound, Conflict)
+
+
+def _answer(request: Request, reviewed: Reviewed, status_code: int) -> JSONResponse:
+    request.app.state.graph_sync.push(reviewed.outbox_ids)  # after the commit
+    base = request.app.state.settings.base_iri
+    body = AssignmentOut.of(reviewed.assignment, base=base).model_dump(mode="json")
+    return JSONResponse(
+        body,
+        status_code=status_code,
+        headers={"Location": f"/assignments/{reviewed.assignment.id}"},
+    )
+
+
+@router.post(
+    "", status_code=status.HTTP_201_CREATED, response_model=AssignmentOut, responses=WRITE_ERRORS
+)
+def record_assignment(
+    guess: AssignmentIn, request: Request, session: SessionDep, settings: SettingsDep, _: AnalystKey
+) -> JSONResponse:
+    """Record a machine's guess (a pattern, motif or style) about an object or a scan, as an
+    E13 Attribute Assignment with its confidence: never stated as a fact."""
+    reviewed = AssignmentService(session, settings.base_iri).record(guess)
+    session.commit()
+    return _answer(request, reviewed, 201)
+
+
+@router.get("", response_model=list[AssignmentOut])
+def list_assignments(
+    session: SessionDep,
+    settings: SettingsDep,
+    status: ReviewStatus | None = None,
+    object_id: str | None = None,
+    scan_id: str | None = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[AssignmentOut]:
+    rows = AssignmentService(session, settings.base_iri).page(
+        status=status, object_id=object_id, scan_id=scan_id, limit=limit, offset=offset
+    )
+    return [AssignmentOut.of(a, base=settings.base_iri) for a in rows]
+
+
+@router.post("/{assignment_id}/accept", response_model=AssignmentOut, responses=WRITE_ERRORS)
+def accept_assignment(
+    assignment_id: str,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
+    key: CuratorKey,
+) -> JSONResponse:
+    """Make the guess a curated statement: the term joins the object's record."""
+    reviewed = AssignmentService(session, settings.base_iri).review(
+        assignment_id, accept=True, reviewer=key.id
+    )
+    session.commit()
+    return _answer(request, reviewed, 200)
+
+
+@router.post("/{assignment_id}/reject", response_model=AssignmentOut, responses=WRITE_ERRORS)
+def reject_assignment(
+    assignment_id: str,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
+    key: CuratorKey,
+) -> JSONResponse:
+    reviewed = AssignmentService(session, settings.base_iri).review(
+        assignment_id, accept=False, reviewer=key.id
+    )
+    session.commit()
+    return _answer(request, reviewed, 200)
