@@ -24,7 +24,7 @@ from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
 from service.app import create_app, make_triple_store
-from service.db import Base, make_engine, make_session_factory
+from service.db import Base, make_engine
 from service.keys.models import Role
 from service.keys.service import KeyService
 from service.migrate import upgrade
@@ -229,7 +229,3 @@ def start_worker(stack: Stack, tmp_path: Path) -> Iterator[Callable[[str], Worke
 def blob_files(settings: Settings) -> Callable[[], list[Path]]:
     """Every file in the blob store, staging included (to prove nothing is left behind)."""
     return lambda: sorted(p for p in settings.blob_root.rglob("*") if p.is_file())
-
-
-def make_sessions(settings: Settings):  # type: ignore[no-untyped-def]
-    return make_session_factory(make_engine(settings.database_url))

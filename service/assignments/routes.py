@@ -4,6 +4,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, status
 from fastapi.responses import JSONResponse
+from sqlalchemy.orm import Session
 
 from service.assignments.models import ReviewStatus
 from service.assignments.schemas import AssignmentIn, AssignmentOut
@@ -64,11 +65,7 @@ def accept_assignment(
     key: CuratorKey,
 ) -> JSONResponse:
     """Make the guess a curated statement: the term joins the object's record."""
-    reviewed = AssignmentService(session, settings.base_iri).review(
-        assignment_id, accept=True, reviewer=key.id
-    )
-    session.commit()
-    return _answer(request, reviewed, 200)
+    return _review(request, session, settings.base_iri, assignment_id, True, key.id)
 
 
 @router.post("/{assignment_id}/reject", response_model=AssignmentOut, responses=WRITE_ERRORS)
@@ -79,8 +76,14 @@ def reject_assignment(
     settings: SettingsDep,
     key: CuratorKey,
 ) -> JSONResponse:
-    reviewed = AssignmentService(session, settings.base_iri).review(
-        assignment_id, accept=False, reviewer=key.id
+    return _review(request, session, settings.base_iri, assignment_id, False, key.id)
+
+
+def _review(
+    request: Request, session: Session, base: str, assignment_id: str, accept: bool, reviewer: str
+) -> JSONResponse:
+    reviewed = AssignmentService(session, base).review(
+        assignment_id, accept=accept, reviewer=reviewer
     )
     session.commit()
     return _answer(request, reviewed, 200)

@@ -81,9 +81,6 @@ class ObjectRepository:
             offset=offset,
         )
 
-    def all_ids(self) -> list[str]:
-        return list(self.session.scalars(select(HeritageObject.id)))
-
     def delete(self, obj: HeritageObject) -> None:
         self.session.delete(obj)
         self.session.flush()

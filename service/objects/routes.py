@@ -42,7 +42,7 @@ def _saved(request: Request, saved: Saved, status_code: int) -> JSONResponse:
     """Commit happened: push the graph now; if the store is down the outbox replays it."""
     synced = request.app.state.graph_sync.push([saved.outbox_id])
     base = request.app.state.settings.base_iri
-    body = ObjectOut.of(saved.obj, base=base, rdf_synced=synced).json()
+    body = ObjectOut.of(saved.obj, base=base, rdf_synced=synced).as_json()
     return JSONResponse(
         body,
         status_code=status_code,
@@ -135,7 +135,7 @@ def get_object(
     obj = service.get(object_id)
     return represent(
         request,
-        lambda: ObjectOut.of(obj, base=settings.base_iri).json(),
+        lambda: ObjectOut.of(obj, base=settings.base_iri).as_json(),
         lambda: service.graph(obj),
         headers={"ETag": _etag(obj.version)},
     )

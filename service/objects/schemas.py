@@ -35,7 +35,7 @@ class ObjectOut(BaseModel):
             links=links,
         )
 
-    def json(self) -> dict[str, Any]:  # type: ignore[override]
+    def as_json(self) -> dict[str, Any]:
         return self.model_dump(mode="json", exclude_none=True)
 
 

@@ -22,9 +22,6 @@ class ScanRepository:
     def get(self, scan_id: str) -> Scan | None:
         return self.session.get(Scan, scan_id)
 
-    def get_for_update(self, scan_id: str) -> Scan | None:
-        return self.session.scalar(select(Scan).where(Scan.id == scan_id).with_for_update())
-
     def by_sha256(self, sha256: str) -> Scan | None:
         return self.session.scalar(select(Scan).where(Scan.sha256 == sha256))
 
