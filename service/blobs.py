@@ -11,7 +11,8 @@ import hashlib
 import os
 import re
 import tempfile
-from collections.abc import Iterable
+import time
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
@@ -95,6 +96,30 @@ class BlobStore:
             staged.discard()
             raise
         return staged.sha256
+
+    def stored(self) -> Iterator[tuple[str, Path]]:
+        """Every blob in the store: (sha256, path)."""
+        for path in (self.root / "sha256").glob("*/*/*"):
+            if _SHA256.match(path.name):
+                yield path.name, path
+
+    def collect_garbage(
+        self, in_use: Callable[[set[str]], set[str]], *, older_than_seconds: float = 3600.0
+    ) -> list[str]:
+        """Delete blobs no row refers to, and stale staging files; returns the hashes removed.
+
+        Only files older than ``older_than_seconds`` go: an upload moves its blob into place a
+        moment before its row commits, and that blob must not be taken for garbage.
+        """
+        cutoff = time.time() - older_than_seconds
+        old = {sha: path for sha, path in self.stored() if path.stat().st_mtime < cutoff}
+        orphans = sorted(set(old) - in_use(set(old)))
+        for sha in orphans:
+            old[sha].unlink(missing_ok=True)
+        for staged in self.staging_dir.iterdir():
+            if staged.stat().st_mtime < cutoff:
+                staged.unlink(missing_ok=True)
+        return orphans
 
     def delete(self, sha256: str) -> None:
         self.path(sha256).unlink(missing_ok=True)

@@ -197,6 +197,25 @@ def _import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _blobs(args: argparse.Namespace) -> int:
+    from service.blobs import BlobStore
+    from service.db import make_engine, make_session_factory
+    from service.scans.repository import ScanRepository
+
+    settings = get_settings()
+    sessions = make_session_factory(make_engine(settings.database_url))
+
+    def in_use(hashes: set[str]) -> set[str]:
+        with sessions() as session:
+            return ScanRepository(session).hashes_in_use(hashes)
+
+    removed = BlobStore(settings.blob_root).collect_garbage(
+        in_use, older_than_seconds=args.older_than_hours * 3600
+    )
+    print(f"removed {len(removed)} unreferenced blob(s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="heritage", description=__doc__)
     parser.add_argument(
@@ -242,6 +261,12 @@ def build_parser() -> argparse.ArgumentParser:
     rdf_sub.add_parser("rebuild", help="regenerate every graph from the database")
     rdf_sub.add_parser("replay", help="push graph changes the store has not taken yet")
     rdf.set_defaults(handler=_rdf)
+
+    blobs = sub.add_parser("blobs", help="the blob store")
+    blobs_sub = blobs.add_subparsers(dest="blobs_command", required=True)
+    gc = blobs_sub.add_parser("gc", help="delete blobs no scan or job file refers to")
+    gc.add_argument("--older-than-hours", type=float, default=1.0)
+    blobs.set_defaults(handler=_blobs)
 
     importer = sub.add_parser("import", help="import records from a CSV spreadsheet")
     importer.add_argument("file")
