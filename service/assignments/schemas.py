@@ -5,6 +5,7 @@ from typing import Literal
 
 from pydantic import BaseModel, Field, model_validator
 
+from ontology.mapping import assignment_iri
 from service.assignments.models import AttributeAssignment, ReviewStatus
 
 Facet = Literal["patterns", "motifs", "style"]
@@ -46,7 +47,7 @@ class AssignmentOut(BaseModel):
     def of(cls, a: AttributeAssignment, *, base: str) -> AssignmentOut:
         return cls(
             id=a.id,
-            iri=f"{base}assignments/{a.id}",
+            iri=str(assignment_iri(base, a.id)),
             object_id=a.object_id,
             scan_id=a.scan_id,
             facet=a.facet,  # type: ignore[arg-type]  # the column holds a Facet

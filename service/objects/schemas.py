@@ -5,6 +5,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from ontology.mapping import object_iri
 from ontology.records import ObjectRecord
 from service.objects.models import HeritageObject
 
@@ -26,7 +27,7 @@ class ObjectOut(BaseModel):
             links["made_from"] = f"/objects/{obj.made_from_id}"
         return cls(
             id=obj.id,
-            iri=f"{base}objects/{obj.id}",
+            iri=str(object_iri(base, obj.id)),
             version=obj.version,
             record=ObjectRecord.model_validate(obj.record),
             created_at=obj.created_at,
