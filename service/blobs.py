@@ -12,12 +12,14 @@ import os
 import re
 import tempfile
 import time
+import uuid
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
 CHUNK_BYTES = 1024 * 1024
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
+_QUERY_NAME = re.compile(r"^[0-9a-f]{32}\.[a-z0-9]{1,8}$")
 
 
 class StagedBlob:
@@ -123,6 +125,26 @@ class BlobStore:
 
     def delete(self, sha256: str) -> None:
         self.path(sha256).unlink(missing_ok=True)
+
+    # A search's query mesh is kept apart from the content-addressed files: it is deleted
+    # once analysed, which must never take a scan's identical blob with it.
+
+    def keep_query(self, staged: StagedBlob, suffix: str) -> str:
+        """Move a staged upload to the query area; returns its name there."""
+        staged.close()
+        name = f"{uuid.uuid4().hex}.{suffix}"
+        target = self.query_path(name)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staged.path, target)
+        return name
+
+    def query_path(self, name: str) -> Path:
+        if not _QUERY_NAME.match(name):
+            raise ValueError(f"not a query file name: {name!r}")
+        return self.root / "queries" / name
+
+    def drop_query(self, name: str) -> None:
+        self.query_path(name).unlink(missing_ok=True)
 
     def _adopt(self, staged_path: Path, sha256: str) -> bool:
         final = self.path(sha256)

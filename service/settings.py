@@ -71,6 +71,28 @@ class Settings(BaseSettings):
         default=0.5, ge=0.0, le=1.0, description="Guesses below this confidence are not written"
     )
     analysis_view_size: int = Field(default=256, ge=32, le=2048)
+    similarity_prefilter: int = Field(
+        default=16,
+        ge=1,
+        le=1000,
+        description="Best-view prefilter: how many candidates SIFT flow re-ranks",
+    )
+    siftflow_fanout: bool | None = Field(
+        default=None,
+        description="Re-rank on the workers' `similarity` queue (a Celery group) rather than "
+        "in the API process (default: when the broker is a server, not embedded)",
+    )
+    siftflow_fanout_chunk: int = Field(
+        default=4, ge=1, le=1000, description="SIFT-flow alignments per fanned-out task"
+    )
+    siftflow_fanout_timeout_seconds: float = Field(
+        default=30.0, gt=0, description="Wait this long for the workers, then align in the API"
+    )
+    result_backend_url: str = Field(
+        default="",
+        description="Celery result backend for fanned-out re-ranking (default: the broker's "
+        "Redis, or files under data/broker/results when the broker is embedded)",
+    )
 
     job_heartbeat_seconds: float = Field(default=10.0, gt=0)
     job_stale_seconds: float = Field(default=60.0, gt=0)
@@ -90,6 +112,14 @@ class Settings(BaseSettings):
             self.blob_dir = self.data_dir / "blobs"
         if self.embedded_worker is None:
             self.embedded_worker = self.uses_embedded_broker
+        if self.siftflow_fanout is None:
+            self.siftflow_fanout = not self.uses_embedded_broker
+        if not self.result_backend_url:
+            self.result_backend_url = (
+                f"file://{(self.broker_dir / 'results').resolve().as_posix()}"
+                if self.uses_embedded_broker
+                else self.broker_url
+            )
         if self.job_stale_seconds < 2 * self.job_heartbeat_seconds:
             raise ValueError(
                 "HERITAGE_JOB_STALE_SECONDS must be at least twice HERITAGE_JOB_HEARTBEAT_SECONDS, "

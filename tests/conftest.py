@@ -209,7 +209,7 @@ class WorkerProcess:
 def worker(stack: Stack, tmp_path_factory: pytest.TempPathFactory) -> Iterator[WorkerProcess]:
     """A worker on the real queues, shared by the tests of one backend."""
     log = tmp_path_factory.mktemp("worker") / "worker.log"
-    process = WorkerProcess(stack, "ingest,analysis,fabrication", log)
+    process = WorkerProcess(stack, "ingest,analysis,fabrication,similarity", log)
     yield process
     process.stop()
 

@@ -11,6 +11,7 @@ import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 from celery import Celery
 from celery.signals import worker_process_init, worker_ready
@@ -19,11 +20,20 @@ from kombu import Queue
 from service.jobs.kinds import QUEUES
 from service.settings import Settings, get_settings
 
-TASK_MODULES = ["workers.tasks.ingest", "workers.tasks.analysis"]
+TASK_MODULES = ["workers.tasks.ingest", "workers.tasks.analysis", "workers.tasks.similarity"]
 
 
 def create_celery(settings: Settings) -> Celery:
-    app = Celery("heritage", broker=settings.broker_url, include=TASK_MODULES)
+    if settings.result_backend_url.startswith("file://"):
+        Path(settings.result_backend_url.removeprefix("file://")).mkdir(parents=True, exist_ok=True)
+    # Jobs report through their rows; the result backend only carries the answers of the
+    # fanned-out SIFT-flow alignments back to the API (tasks that set ignore_result=False).
+    app = Celery(
+        "heritage",
+        broker=settings.broker_url,
+        backend=settings.result_backend_url,
+        include=TASK_MODULES,
+    )
     transport_options: dict[str, object] = {
         "visibility_timeout": settings.broker_visibility_timeout_seconds,
     }
@@ -47,6 +57,7 @@ def create_celery(settings: Settings) -> Celery:
         task_acks_late=True,
         task_reject_on_worker_lost=True,
         task_ignore_result=True,
+        result_expires=3600,
         task_time_limit=settings.job_time_limit_seconds,
         task_soft_time_limit=max(1, settings.job_time_limit_seconds - 60),
         worker_prefetch_multiplier=1,

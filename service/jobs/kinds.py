@@ -16,9 +16,13 @@ class JobKind(NamedTuple):
 
 INGEST = JobKind("ingest", "heritage.ingest", "ingest")
 ANALYSIS = JobKind("analysis", "heritage.analyse", "analysis")
+SEARCH = JobKind("search", "heritage.search", "analysis")
 
-JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (INGEST, ANALYSIS)}
-QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication")
+JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (INGEST, ANALYSIS, SEARCH)}
+#: ``similarity`` carries short fanned-out SIFT-flow alignments (not jobs: no job row).
+QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication", "similarity")
+SIMILARITY_QUEUE = "similarity"
+SIFTFLOW_DISTANCES_TASK = "heritage.siftflow_distances"
 
 
 def register_kind(kind: JobKind) -> None:

@@ -53,11 +53,9 @@ class ScanService:
         self.jobs = JobService(session, dispatcher, settings)
         self.outbox_id: int | None = None  # a graph to push once the caller's commit is done
 
-    def register_upload(self, upload: ReceivedUpload) -> Registered:
-        """Check a received file, store it once, and queue its ingest. Commits.
-
-        Whatever goes wrong, the staged file is removed and no row is left half-written.
-        """
+    def check_upload(self, upload: ReceivedUpload) -> str:
+        """The format of a received mesh after the quick checks (units, extension, empty,
+        sniffed header); on any problem the staged file is removed and a 4xx raised."""
         staged = upload.staged
         try:
             units = upload.fields.get("units") or None
@@ -73,7 +71,21 @@ class ScanService:
                 sniff(staged.path, fmt)
             except MeshFormatError as exc:
                 raise InvalidMesh(str(exc)) from None
+        except BaseException:
+            staged.discard()
+            raise
+        return fmt
 
+    def register_upload(self, upload: ReceivedUpload, *, analyse: bool = False) -> Registered:
+        """Check a received file, store it once, and queue its ingest (and its analysis
+        after it when ``analyse``, whatever the ingest default). Commits.
+
+        Whatever goes wrong, the staged file is removed and no row is left half-written.
+        """
+        staged = upload.staged
+        fmt = self.check_upload(upload)
+        units = upload.fields.get("units") or None
+        try:
             existing = self.scans.by_sha256(staged.sha256)
             if existing is not None:
                 return Registered(existing, False, self._ingest_job(existing))
@@ -89,7 +101,9 @@ class ScanService:
                         status=ScanStatus.pending,
                     )
                 )
-                job = self.jobs.create(INGEST.name, scan_id=scan.id)
+                job = self.jobs.create(
+                    INGEST.name, scan_id=scan.id, params={"analyse": True} if analyse else None
+                )
                 self.outbox_id = OutboxRepository(self.session).add(SCAN, scan.id).id
                 self.session.commit()
             except IntegrityError:

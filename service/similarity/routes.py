@@ -2,17 +2,45 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query, Request, status
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 
 from service.assignments.routes import WRITE_ERRORS, _review
 from service.assignments.schemas import AssignmentOut
-from service.deps import AnalystKey, BlobsDep, CuratorKey, SessionDep, SettingsDep
-from service.errors import Conflict, NotFound, problem_responses
-from service.similarity.service import SimilarityService
+from service.blobs import BlobStore
+from service.deps import (
+    AnalystKey,
+    BlobsDep,
+    CuratorKey,
+    DispatcherDep,
+    SessionDep,
+    SettingsDep,
+)
+from service.errors import (
+    Conflict,
+    Forbidden,
+    Invalid,
+    InvalidMesh,
+    NotFound,
+    PayloadTooLarge,
+    Unauthorized,
+    UnsupportedMediaType,
+    problem_responses,
+)
+from service.jobs.kinds import SEARCH
+from service.jobs.models import Job, JobStatus
+from service.jobs.service import JobService
+from service.keys.permissions import Permission, role_allows
+from service.scans.service import ScanService
+from service.scans.upload import receive_upload
+from service.settings import Settings
+from service.similarity.rerank import CeleryReranker, LocalReranker, Reranker
+from service.similarity.service import Match, QueryFeatures, Ranking, SimilarityService
+from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
 router = APIRouter(tags=["similarity"])
 
@@ -27,33 +55,24 @@ class SimilarScan(BaseModel):
     links: dict[str, str]
 
 
+class RerankInfo(BaseModel):
+    candidates: int  # how many the best-view prefilter kept
+    where: str  # "api" or "workers"
+    tasks: int  # Celery tasks the alignments were fanned out to
+    seconds: float
+
+
 class SimilarPage(BaseModel):
-    scan_id: str
+    scan_id: str | None = None
+    search_id: str | None = None
     method: str
     items: list[SimilarScan]
+    rerank: RerankInfo | None = None
+    links: dict[str, str] = {}
 
 
-@router.get(
-    "/scans/{scan_id}/similar",
-    response_model=SimilarPage,
-    responses=problem_responses(NotFound, Conflict),
-)
-def similar_scans(
-    scan_id: str,
-    session: SessionDep,
-    settings: SettingsDep,
-    blobs: BlobsDep,
-    k: Annotated[int, Query(ge=1, le=100)] = 10,
-    method: Method = "d2",
-) -> SimilarPage:
-    """The k analysed scans most like this one, nearest first, with their best views.
-    `siftflow`: the best views aligned by SIFT flow (alignment energy per pixel) after a
-    best-view prefilter; `d2`: the D2 shape distribution; `saliency-histogram`: the saliency
-    histogram."""
-    matches = SimilarityService(session, settings.base_iri).similar(
-        scan_id, k=k, method=method, blobs=blobs
-    )
-    items = [
+def _items(matches: list[Match]) -> list[SimilarScan]:
+    return [
         SimilarScan(
             rank=rank,
             scan_id=m.scan_id,
@@ -67,7 +86,226 @@ def similar_scans(
         )
         for rank, m in enumerate(matches, start=1)
     ]
-    return SimilarPage(scan_id=scan_id, method=method, items=items)
+
+
+def _rerank_info(ranking: Ranking, candidates: int) -> RerankInfo | None:
+    r = ranking.reranked
+    if r is None:
+        return None
+    return RerankInfo(
+        candidates=candidates, where=r.where, tasks=r.tasks, seconds=round(r.seconds, 3)
+    )
+
+
+def _reranker(request: Request, settings: Settings, blobs: BlobStore) -> Reranker:
+    if settings.siftflow_fanout:
+        return CeleryReranker(
+            request.app.state.celery,
+            blobs,
+            chunk=settings.siftflow_fanout_chunk,
+            timeout=settings.siftflow_fanout_timeout_seconds,
+        )
+    return LocalReranker(blobs)
+
+
+@router.get(
+    "/scans/{scan_id}/similar",
+    response_model=SimilarPage,
+    responses=problem_responses(NotFound, Conflict),
+)
+def similar_scans(
+    scan_id: str,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
+    blobs: BlobsDep,
+    k: Annotated[int, Query(ge=1, le=100)] = 10,
+    method: Method = "d2",
+) -> SimilarPage:
+    """The k analysed scans most like this one, nearest first, with their best views.
+    `siftflow`: the best views aligned by SIFT flow (alignment energy per pixel) after a
+    best-view prefilter; `d2`: the D2 shape distribution; `saliency-histogram`: the saliency
+    histogram."""
+    ranking = SimilarityService(session, settings.base_iri).similar(
+        scan_id,
+        k=k,
+        method=method,
+        reranker=_reranker(request, settings, blobs),
+        prefilter=settings.similarity_prefilter,
+    )
+    return SimilarPage(
+        scan_id=scan_id,
+        method=method,
+        items=_items(ranking.matches),
+        rerank=_rerank_info(ranking, min(settings.similarity_prefilter, len(ranking.matches))),
+    )
+
+
+_SEARCH_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": f"The query mesh: {', '.join(SUPPORTED_FORMATS)}",
+                        },
+                        "store": {
+                            "type": "boolean",
+                            "default": False,
+                            "description": "Keep the mesh as a scan of the collection "
+                            "(curator key); it is ingested and analysed like any upload",
+                        },
+                        "units": {"type": "string", "enum": ["mm", "cm", "m", "in", "ft"]},
+                    },
+                }
+            }
+        },
+    }
+}
+
+
+def _flag(raw: str | None, name: str) -> bool:
+    if raw is None or raw.strip().lower() in ("", "false", "0", "no"):
+        return False
+    if raw.strip().lower() in ("true", "1", "yes"):
+        return True
+    raise Invalid(f"{name} must be true or false, not {raw!r}")
+
+
+@router.post(
+    "/search",
+    status_code=status.HTTP_202_ACCEPTED,
+    responses=problem_responses(
+        Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge, UnsupportedMediaType
+    ),
+    openapi_extra=_SEARCH_BODY,
+)
+async def search_by_mesh(
+    request: Request,
+    session: SessionDep,
+    blobs: BlobsDep,
+    settings: SettingsDep,
+    dispatcher: DispatcherDep,
+    key: AnalystKey,
+) -> JSONResponse:
+    """Find scans like a mesh that is not in the collection. The mesh is analysed in the
+    background like an upload (saliency, best view, descriptors) and then deleted; poll
+    `GET /searches/{id}` for the ranking. With `store=true` it becomes a scan instead, and
+    the answer points at `GET /scans/{id}/similar`."""
+    received = await receive_upload(request, blobs, settings.max_upload_bytes)
+    try:
+        store = _flag(received.fields.get("store"), "store")
+    except Invalid:
+        received.staged.discard()
+        raise
+    if store:
+        if not role_allows(key.role, Permission.write_collection):
+            received.staged.discard()
+            raise Forbidden("store=true adds a scan to the collection: a curator key is needed")
+        scans = ScanService(session, blobs, settings, dispatcher)
+        registered = await run_in_threadpool(scans.register_upload, received, analyse=True)
+        if scans.outbox_id is not None:
+            await run_in_threadpool(request.app.state.graph_sync.push, [scans.outbox_id])
+        scan_id = registered.scan.id
+        return JSONResponse(
+            {
+                "scan_id": scan_id,
+                "stored": True,
+                "links": {"scan": f"/scans/{scan_id}", "results": f"/scans/{scan_id}/similar"},
+            },
+            status_code=202,
+            headers={"Location": f"/scans/{scan_id}/similar"},
+        )
+    scans = ScanService(session, blobs, settings, None)
+    fmt = await run_in_threadpool(scans.check_upload, received)
+    query_file = blobs.keep_query(received.staged, fmt)
+    try:
+        job = JobService(session, dispatcher, settings).create(
+            SEARCH.name,
+            params={"query_file": query_file, "format": fmt, "filename": received.filename},
+        )
+        session.commit()
+    except BaseException:
+        session.rollback()
+        blobs.drop_query(query_file)
+        raise
+    return JSONResponse(
+        {
+            "id": job.id,
+            "status": job.status,
+            "stored": False,
+            "links": {"self": f"/searches/{job.id}", "job": f"/jobs/{job.id}"},
+        },
+        status_code=202,
+        headers={"Location": f"/searches/{job.id}"},
+    )
+
+
+@router.get(
+    "/searches/{search_id}",
+    response_model=SimilarPage,
+    responses={
+        202: {"description": "The query mesh is still being analysed; poll again"},
+        **problem_responses(NotFound, InvalidMesh),
+    },
+)
+def search_results(
+    search_id: str,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
+    blobs: BlobsDep,
+    k: Annotated[int, Query(ge=1, le=100)] = 10,
+    method: Method = "siftflow",
+) -> SimilarPage | JSONResponse:
+    """The k analysed scans most like a search's query mesh, once it is analysed (202
+    with the job's progress until then; a mesh that could not be analysed is a 422)."""
+    job = session.get(Job, search_id)
+    if job is None or job.kind != SEARCH.name:
+        raise NotFound(f"no search {search_id}")
+    if job.status in (JobStatus.queued, JobStatus.running):
+        return JSONResponse(
+            {
+                "id": job.id,
+                "status": job.status,
+                "progress": job.progress,
+                "message": job.message,
+                "links": {"self": f"/searches/{job.id}", "job": f"/jobs/{job.id}"},
+            },
+            status_code=202,
+            headers={"Retry-After": "1"},
+        )
+    if job.status != JobStatus.succeeded or not job.result:
+        error = job.error or {}
+        raise InvalidMesh(
+            f"{error.get('title', 'the query could not be analysed')}: "
+            f"{error.get('detail', job.status)}"
+        )
+    features = job.result["features"]
+    query = QueryFeatures(
+        features["d2"], features["saliency_histogram"], features["view_vector"],
+        features["best_view_sha256"], features["flat_boundary_fraction"],
+    )  # fmt: skip
+    ranking = SimilarityService(session, settings.base_iri).rank(
+        query,
+        k=k,
+        method=method,
+        reranker=_reranker(request, settings, blobs),
+        prefilter=settings.similarity_prefilter,
+    )
+    return SimilarPage(
+        search_id=job.id,
+        method=method,
+        items=_items(ranking.matches),
+        rerank=_rerank_info(ranking, min(settings.similarity_prefilter, len(ranking.matches))),
+        links={"query_best_view": f"/jobs/{job.id}/files/best-view.png", "job": f"/jobs/{job.id}"},
+    )
 
 
 @router.get(

@@ -14,16 +14,15 @@ from sqlalchemy.orm import Session
 from service.assignments.models import AttributeAssignment, ReviewStatus
 from service.assignments.schemas import AssignmentIn
 from service.assignments.service import AssignmentService
-from service.blobs import BlobStore
 from service.errors import Conflict, NotFound
 from service.objects.models import HeritageObject, ObjectScan
 from service.scans.models import Scan
 from service.similarity.models import ScanFeatures
+from service.similarity.rerank import Reranked, Reranker
 from workers.geometry.retrieval import (
     descriptor_distances,
     labels_by_facet,
     mould_probability,
-    siftflow_rerank,
     vote_labels,
 )
 
@@ -39,14 +38,19 @@ class Match(NamedTuple):
     object_ids: list[str]
 
 
-def _read_view(blobs: BlobStore, sha256: str) -> np.ndarray:
-    from PIL import Image
+class QueryFeatures(NamedTuple):
+    """What ranking needs of a query: a stored scan's features or a search's."""
 
-    path = blobs.path(sha256)
-    if not path.is_file():
-        raise NotFound(f"a best view ({sha256[:12]}...) is missing from the blob store")
-    with Image.open(path) as image:
-        return np.asarray(image.convert("L"))
+    d2: list[float]
+    saliency_histogram: list[float]
+    view_vector: list[float]
+    best_view_sha256: str
+    flat_boundary_fraction: float
+
+
+class Ranking(NamedTuple):
+    matches: list[Match]
+    reranked: Reranked | None  # how SIFT flow re-ranked, for method=siftflow
 
 
 class SimilarityService:
@@ -91,44 +95,61 @@ class SimilarityService:
     # --- ranking -------------------------------------------------------------------------
 
     def similar(
-        self, scan_id: str, *, k: int, method: str, blobs: BlobStore | None = None
-    ) -> list[Match]:
-        """The k scans nearest to ``scan_id`` by ``method`` (nearest first).
+        self, scan_id: str, *, k: int, method: str, reranker: Reranker | None = None,
+        prefilter: int = SIFTFLOW_PREFILTER,
+    ) -> Ranking:  # fmt: skip
+        """The k analysed scans nearest to ``scan_id`` by ``method`` (nearest first)."""
+        row = self.features(scan_id)
+        query = QueryFeatures(
+            list(row.d2), list(row.saliency_histogram), list(row.view_vector),
+            row.best_view_sha256, row.flat_boundary_fraction,
+        )  # fmt: skip
+        return self.rank(
+            query, k=k, method=method, reranker=reranker, prefilter=prefilter, exclude=scan_id
+        )
 
-        ``siftflow``: a prefilter (L2 between 16 x 16 best-view vectors) keeps the
-        :data:`SIFTFLOW_PREFILTER` nearest (at least k), which SIFT flow re-ranks."""
+    def rank(
+        self, query: QueryFeatures, *, k: int, method: str, reranker: Reranker | None = None,
+        prefilter: int = SIFTFLOW_PREFILTER, exclude: str | None = None,
+    ) -> Ranking:  # fmt: skip
+        """The k analysed scans nearest to a query's features by ``method``.
+
+        ``siftflow``: a prefilter (L2 between 16 x 16 best-view vectors, numpy brute force)
+        keeps the ``prefilter`` nearest (at least k), which ``reranker`` aligns."""
         if method not in (*DESCRIPTOR_METHODS, "siftflow"):
             raise ValueError(f"unknown method {method!r}")
-        query = self.features(scan_id)
-        rows = self.session.scalars(
-            select(ScanFeatures).where(ScanFeatures.scan_id != scan_id)
-        ).all()
+        select_rows = select(ScanFeatures)
+        if exclude is not None:
+            select_rows = select_rows.where(ScanFeatures.scan_id != exclude)
+        rows = self.session.scalars(select_rows).all()
         if not rows:
-            return []
+            return Ranking([], None)
+        reranked = None
         if method == "siftflow":
-            if blobs is None:
-                raise ValueError("SIFT flow needs the blob store (the best views)")
+            if reranker is None:
+                raise ValueError("SIFT flow needs a reranker")
             vectors = np.array([r.view_vector for r in rows], dtype=np.float64)
-            prefilter = np.linalg.norm(vectors - np.asarray(query.view_vector), axis=1)
-            keep = np.argsort(prefilter, kind="stable")[: max(SIFTFLOW_PREFILTER, k)]
-            views = [_read_view(blobs, rows[i].best_view_sha256) for i in keep]
-            reranked = siftflow_rerank(_read_view(blobs, query.best_view_sha256), views)
+            coarse = np.linalg.norm(vectors - np.asarray(query.view_vector), axis=1)
+            keep = np.argsort(coarse, kind="stable")[: max(prefilter, k)]
+            reranked = reranker(query.best_view_sha256, [rows[i].best_view_sha256 for i in keep])
             distances = np.full(len(rows), np.inf)
-            distances[keep] = reranked
+            distances[keep] = reranked.distances
         else:
-            distances = self._distances(query, rows, method)
+            column = "d2" if method == "d2" else "saliency_histogram"
+            distances = self._distances(getattr(query, column), rows, method)
         order = np.argsort(distances, kind="stable")[:k]
         objects = self._objects_of([rows[i].scan_id for i in order])
-        return [
+        matches = [
             Match(rows[i].scan_id, float(distances[i]), objects.get(rows[i].scan_id, []))
             for i in order
         ]
+        return Ranking(matches, reranked)
 
     @staticmethod
-    def _distances(query: ScanFeatures, rows: Sequence[ScanFeatures], method: str) -> np.ndarray:
+    def _distances(query: Sequence[float], rows: Sequence[ScanFeatures], method: str) -> np.ndarray:
         column = "d2" if method == "d2" else "saliency_histogram"
         collection = np.array([getattr(r, column) for r in rows], dtype=np.float64)
-        return descriptor_distances(np.asarray(getattr(query, column)), collection, method)
+        return descriptor_distances(np.asarray(query), collection, method)
 
     def _objects_of(self, scan_ids: Sequence[str]) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}
@@ -159,7 +180,8 @@ class SimilarityService:
         labelled = self._labelled_neighbours(scan_id, own_objects)
         if labelled:
             rows = [row for row, _ in labelled]
-            distances = self._distances(query, rows, method)
+            column = "d2" if method == "d2" else "saliency_histogram"
+            distances = self._distances(getattr(query, column), rows, method)
             for facet in ("patterns", "motifs", "style"):
                 labels = [labels_by_facet(rec)[facet] for _, rec in labelled]
                 for vote in vote_labels(labels, distances, k=k):

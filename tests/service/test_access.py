@@ -34,6 +34,7 @@ PUBLIC_READS = {
     ("GET", "/scans/{scan_id}/thumbnail.png"),
     ("GET", "/scans/{scan_id}/saliency.ply"),
     ("GET", "/scans/{scan_id}/similar"),
+    ("GET", "/searches/{search_id}"),
     ("GET", "/objects/{object_id}/suggestions"),
 }
 PROTECTED = {
@@ -42,6 +43,7 @@ PROTECTED = {
     ("POST", "/scans/{scan_id}/ingest"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/analyses"): Permission.analyse,
     ("POST", "/objects/{object_id}/suggestions"): Permission.analyse,
+    ("POST", "/search"): Permission.analyse,
     (
         "POST",
         "/objects/{object_id}/suggestions/{assignment_id}/accept",

@@ -13,6 +13,7 @@ matplotlib at runtime.
 from __future__ import annotations
 
 import io
+import os
 from typing import Any
 
 import numpy as np
@@ -180,3 +181,11 @@ def _as_image_array(image: ArrayLike) -> NDArray[np.uint8]:
     if not (array.ndim == 2 or (array.ndim == 3 and array.shape[2] in (3, 4))):
         raise ValueError(f"an image is (H, W), (H, W, 3) or (H, W, 4), not {array.shape}")
     return np.ascontiguousarray(array)
+
+
+def read_grayscale(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
+    """A stored picture (e.g. a best view) as an (h, w) uint8 grayscale array."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image.convert("L"))

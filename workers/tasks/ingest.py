@@ -48,7 +48,7 @@ def ingest_scan(ctx: JobContext) -> JobOutcome:
     scan.status, scan.reason, scan.ingested_at = ScanStatus.ready, None, utcnow()
     ctx.save_json("mesh-report.json", report)
     OutboxRepository(ctx.session).add(SCAN, scan.id)  # the report joins the scan's graph
-    if ctx.settings.analysis_on_ingest:
+    if ctx.settings.analysis_on_ingest or ctx.params.get("analyse"):
         ctx.enqueue(ANALYSIS.name, scan_id=scan.id)
     return JobOutcome.succeeded(
         {
