@@ -50,6 +50,7 @@ from workers.geometry.retrieval import (
     FLAT_BOUNDARY_MOULD_THRESHOLD,
     flat_boundary_fraction,
     mould_probability,
+    view_vector,
     vote_labels,
 )
 
@@ -130,6 +131,44 @@ def mould_detection(items: Sequence[Any]) -> dict[str, Any]:
         "per_kind": per_kind,
         "errors": errors,
         "ms_a_scan": 1000 * seconds / len(rows),
+    }
+
+
+#: Prefilter sizes the sweep tries (the collection minus the query is the exhaustive end).
+PREFILTER_SWEEP = (1, 2, 4, 8, 12, 16, 24, 32, 48, 64)
+
+
+def reranked(energy: np.ndarray, coarse: np.ndarray, m: int) -> np.ndarray:
+    """Each query's ``m`` nearest by the prefilter, ranked by SIFT flow, ahead of the rest
+    in prefilter order: what the service returns with ``similarity_prefilter = m``."""
+    n = len(energy)
+    masked = np.where(np.eye(n, dtype=bool), np.inf, coarse)
+    top = np.argsort(masked, axis=1, kind="stable")[:, :m]
+    out = coarse + (np.nanmax(energy) + 1.0)  # behind every SIFT-flow distance
+    rows = np.arange(n)[:, None]
+    out[rows, top] = energy[rows, top]
+    np.fill_diagonal(out, 0.0)
+    return out
+
+
+def prefilter_sweep(items: Sequence[Any], energy: np.ndarray, dataset: Any) -> dict[str, Any]:
+    """p@1, p@4 and mAP when SIFT flow re-ranks only the prefilter's top M, for each M, with
+    the product's prefilter (``view_vector``: the best view at 16 x 16, mean removed, unit
+    length; L2), against the exhaustive ranking; and the smallest M within 0.02 of it."""
+    vectors = np.stack([view_vector(item_analysis(item).best_view) for item in items])
+    coarse = np.linalg.norm(vectors[:, None, :] - vectors[None, :, :], axis=2)
+    exhaustive = evaluate("retrieval", _fixed("siftflow", "", energy), dataset)["overall"]
+    rows = []
+    for m in [m for m in PREFILTER_SWEEP if m < len(items) - 1]:
+        scores = evaluate("retrieval", _fixed(f"m{m}", "", reranked(energy, coarse, m)), dataset)
+        rows.append({"m": m, **{f: scores["overall"][f] for f in ("p@1", "p@4", "map")}})
+    prefilter_only = evaluate("retrieval", _fixed("view-vector", "", coarse), dataset)["overall"]
+    enough = [r["m"] for r in rows if exhaustive["p@4"] - r["p@4"] <= 0.02]
+    return {
+        "exhaustive": {f: exhaustive[f] for f in ("p@1", "p@4", "map")},
+        "prefilter_only": {f: prefilter_only[f] for f in ("p@1", "p@4", "map")},
+        "by_m": rows,
+        "smallest_m_within_0.02_p@4": min(enough) if enough else None,
     }
 
 
@@ -223,6 +262,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scored["enrichment"] = enrichment(d, labels)
         results[name] = scored
     moulds = mould_detection(items)
+    sweep = prefilter_sweep(items, flows["energy"], dataset) if args.mode == "full" else None
 
     # 4. report
     names = list(matrices)
@@ -264,6 +304,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ]
     print(_table(["kind", "items", "accuracy", "fraction min", "fraction max"], rows, 0))
 
+    if sweep is not None:
+        print("\nSIFT flow re-ranking the prefilter's top M (the service's similarity_prefilter)")
+        rows = [[r["m"], r["p@1"], r["p@4"], r["map"]] for r in sweep["by_m"]]
+        rows.append(["all", *sweep["exhaustive"].values()])
+        rows.append(["0 (prefilter)", *sweep["prefilter_only"].values()])
+        print(_table(["M", "p@1", "p@4", "mAP"], rows, 0))
+        print(
+            f"smallest M with p@4 within 0.02 of exhaustive: {sweep['smallest_m_within_0.02_p@4']}"
+        )
+
     figures = {
         "p@1": lambda n: results[n]["overall"]["p@1"],
         "p@4": lambda n: results[n]["overall"]["p@4"],
@@ -290,6 +340,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "analysis": analysis,
         "methods": results,
         "mould_detection": moulds,
+        "prefilter_sweep": sweep,
         "targets": targets,
         "total_s": time.perf_counter() - started,
     }

@@ -30,6 +30,11 @@ DESCRIPTOR_METHODS = ("d2", "saliency-histogram")
 #: Candidates the best-view prefilter keeps for SIFT-flow re-ranking.
 SIFTFLOW_PREFILTER = 16
 KIND_METHOD = "flat-boundary-fraction"
+_COLUMNS = {
+    "d2": ScanFeatures.d2,
+    "saliency-histogram": ScanFeatures.saliency_histogram,
+    "siftflow": ScanFeatures.view_vector,
+}
 
 
 class Match(NamedTuple):
@@ -118,36 +123,40 @@ class SimilarityService:
         keeps the ``prefilter`` nearest (at least k), which ``reranker`` aligns."""
         if method not in (*DESCRIPTOR_METHODS, "siftflow"):
             raise ValueError(f"unknown method {method!r}")
-        select_rows = select(ScanFeatures)
+        # only the columns this method reads: at 10,000 scans, parsing every descriptor of
+        # every row would cost more than the ranking
+        column = _COLUMNS[method]
+        statement = select(ScanFeatures.scan_id, column, ScanFeatures.best_view_sha256)
         if exclude is not None:
-            select_rows = select_rows.where(ScanFeatures.scan_id != exclude)
-        rows = self.session.scalars(select_rows).all()
+            statement = statement.where(ScanFeatures.scan_id != exclude)
+        rows = self.session.execute(statement).all()
         if not rows:
             return Ranking([], None)
+        scan_ids = [row[0] for row in rows]
+        collection = np.array([row[1] for row in rows], dtype=np.float64)
         reranked = None
         if method == "siftflow":
             if reranker is None:
                 raise ValueError("SIFT flow needs a reranker")
-            vectors = np.array([r.view_vector for r in rows], dtype=np.float64)
-            coarse = np.linalg.norm(vectors - np.asarray(query.view_vector), axis=1)
+            coarse = np.linalg.norm(collection - np.asarray(query.view_vector), axis=1)
             keep = np.argsort(coarse, kind="stable")[: max(prefilter, k)]
-            reranked = reranker(query.best_view_sha256, [rows[i].best_view_sha256 for i in keep])
+            reranked = reranker(query.best_view_sha256, [rows[i][2] for i in keep])
             distances = np.full(len(rows), np.inf)
             distances[keep] = reranked.distances
         else:
-            column = "d2" if method == "d2" else "saliency_histogram"
-            distances = self._distances(getattr(query, column), rows, method)
+            distances = descriptor_distances(
+                np.asarray(getattr(query, column.key)), collection, method
+            )
         order = np.argsort(distances, kind="stable")[:k]
-        objects = self._objects_of([rows[i].scan_id for i in order])
+        objects = self._objects_of([scan_ids[i] for i in order])
         matches = [
-            Match(rows[i].scan_id, float(distances[i]), objects.get(rows[i].scan_id, []))
-            for i in order
+            Match(scan_ids[i], float(distances[i]), objects.get(scan_ids[i], [])) for i in order
         ]
         return Ranking(matches, reranked)
 
     @staticmethod
     def _distances(query: Sequence[float], rows: Sequence[ScanFeatures], method: str) -> np.ndarray:
-        column = "d2" if method == "d2" else "saliency_histogram"
+        column = _COLUMNS[method].key
         collection = np.array([getattr(r, column) for r in rows], dtype=np.float64)
         return descriptor_distances(np.asarray(query), collection, method)
 
@@ -180,8 +189,7 @@ class SimilarityService:
         labelled = self._labelled_neighbours(scan_id, own_objects)
         if labelled:
             rows = [row for row, _ in labelled]
-            column = "d2" if method == "d2" else "saliency_histogram"
-            distances = self._distances(getattr(query, column), rows, method)
+            distances = self._distances(getattr(query, _COLUMNS[method].key), rows, method)
             for facet in ("patterns", "motifs", "style"):
                 labels = [labels_by_facet(rec)[facet] for _, rec in labelled]
                 for vote in vote_labels(labels, distances, k=k):
