@@ -4,11 +4,12 @@ is an E13 Attribute Assignment for a curator to accept or reject."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from service.assignments.models import AttributeAssignment, ReviewStatus
@@ -35,6 +36,48 @@ _COLUMNS = {
     "saliency-histogram": ScanFeatures.saliency_histogram,
     "siftflow": ScanFeatures.view_vector,
 }
+
+
+class CollectionMatrices:
+    """Each method's descriptor matrix of the whole collection, kept between queries while
+    ``scan_features`` is unchanged (same row count and latest update).
+
+    Reading 10,000 JSON view vectors back from the database took 2 s a query (measured,
+    ``bench/bench_retrieval_scale.py``); checking the stamp takes milliseconds. One cache
+    per database URL, shared by the API's threads."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._entries: dict[tuple[str, str], tuple[Any, list[str], np.ndarray, list[str]]] = {}
+
+    def matrix(self, session: Session, method: str) -> tuple[list[str], np.ndarray, list[str]]:
+        """(scan ids, (n, b) descriptors, best-view hashes) for ``method``."""
+        stamp = tuple(
+            session.execute(
+                select(func.count(), func.max(ScanFeatures.updated_at)).select_from(ScanFeatures)
+            ).one()
+        )
+        key = (str(session.get_bind().engine.url), method)
+        with self._lock:
+            entry = self._entries.get(key)
+        if entry is not None and entry[0] == stamp:
+            return entry[1], entry[2], entry[3]
+        column = _COLUMNS[method]
+        rows = session.execute(
+            select(ScanFeatures.scan_id, column, ScanFeatures.best_view_sha256).order_by(
+                ScanFeatures.scan_id
+            )
+        ).all()
+        scan_ids = [row[0] for row in rows]
+        width = len(rows[0][1]) if rows else 0
+        matrix = np.array([row[1] for row in rows], dtype=np.float64).reshape(len(rows), width)
+        views = [row[2] for row in rows]
+        with self._lock:
+            self._entries[key] = (stamp, scan_ids, matrix, views)
+        return scan_ids, matrix, views
+
+
+COLLECTIONS = CollectionMatrices()
 
 
 class Match(NamedTuple):
@@ -123,30 +166,26 @@ class SimilarityService:
         keeps the ``prefilter`` nearest (at least k), which ``reranker`` aligns."""
         if method not in (*DESCRIPTOR_METHODS, "siftflow"):
             raise ValueError(f"unknown method {method!r}")
-        # only the columns this method reads: at 10,000 scans, parsing every descriptor of
-        # every row would cost more than the ranking
-        column = _COLUMNS[method]
-        statement = select(ScanFeatures.scan_id, column, ScanFeatures.best_view_sha256)
-        if exclude is not None:
-            statement = statement.where(ScanFeatures.scan_id != exclude)
-        rows = self.session.execute(statement).all()
-        if not rows:
+        scan_ids, collection, views = COLLECTIONS.matrix(self.session, method)
+        if exclude is not None and exclude in scan_ids:
+            keep_rows = np.array([sid != exclude for sid in scan_ids])
+            collection = collection[keep_rows]
+            scan_ids = [sid for sid, keep in zip(scan_ids, keep_rows, strict=True) if keep]
+            views = [v for v, keep in zip(views, keep_rows, strict=True) if keep]
+        if not scan_ids:
             return Ranking([], None)
-        scan_ids = [row[0] for row in rows]
-        collection = np.array([row[1] for row in rows], dtype=np.float64)
         reranked = None
         if method == "siftflow":
             if reranker is None:
                 raise ValueError("SIFT flow needs a reranker")
             coarse = np.linalg.norm(collection - np.asarray(query.view_vector), axis=1)
             keep = np.argsort(coarse, kind="stable")[: max(prefilter, k)]
-            reranked = reranker(query.best_view_sha256, [rows[i][2] for i in keep])
-            distances = np.full(len(rows), np.inf)
+            reranked = reranker(query.best_view_sha256, [views[i] for i in keep])
+            distances = np.full(len(scan_ids), np.inf)
             distances[keep] = reranked.distances
         else:
-            distances = descriptor_distances(
-                np.asarray(getattr(query, column.key)), collection, method
-            )
+            column = _COLUMNS[method].key
+            distances = descriptor_distances(np.asarray(getattr(query, column)), collection, method)
         order = np.argsort(distances, kind="stable")[:k]
         objects = self._objects_of([scan_ids[i] for i in order])
         matches = [

@@ -63,6 +63,65 @@ def view_vector(best_view: np.ndarray) -> np.ndarray:
     return small / norm if norm > 0 else small
 
 
+#: Size of a normalised best view: the moulding's height across, and the length of the strip.
+NORMALISED_HEIGHT = 48
+NORMALISED_LENGTH = 240
+
+
+def normalised_view(
+    best_view: np.ndarray,
+    *,
+    height: int = NORMALISED_HEIGHT,
+    length: int = NORMALISED_LENGTH,
+    background: int = 8,
+) -> np.ndarray:
+    """The best view turned so the shape's long axis is horizontal, scaled so the shape is
+    ``height`` pixels high, and cut to a ``length``-pixel strip about its centre.
+
+    SIFT flow is neither rotation- nor scale-invariant, and best views differ in roll and
+    in distance (a long moulding is seen from farther away). A moulding's height across
+    is the one length every view of it shows, so it fixes the scale; the strip keeps the
+    same stretch of ornament whatever the moulding's length.
+
+    Parameters
+    ----------
+    best_view : (h, w) uint8, the object bright on a dark background
+    background : grey levels at or below this are background
+
+    Returns
+    -------
+    (height, length) uint8
+    """
+    from PIL import Image
+
+    view = np.asarray(best_view, dtype=np.uint8)
+    rows, cols = np.nonzero(view > background)
+    if len(rows) < 16:  # nothing to normalise
+        return np.asarray(Image.fromarray(view).resize((length, height)))
+    centre = (float(cols.mean()), float(rows.mean()))
+    x, y = cols - centre[0], rows - centre[1]
+    angle = 0.5 * np.degrees(np.arctan2(2 * (x * y).mean(), (x * x).mean() - (y * y).mean()))
+    turned = Image.fromarray(view).rotate(
+        angle, resample=Image.Resampling.BILINEAR, center=centre, fillcolor=0
+    )
+    array = np.asarray(turned)
+    rows, cols = np.nonzero(array > background)
+    top, bottom = int(rows.min()), int(rows.max()) + 1
+    left, right = int(cols.min()), int(cols.max()) + 1
+    crop = Image.fromarray(array[top:bottom, left:right])
+    scale = height / max(bottom - top, 1)
+    width = max(1, round((right - left) * scale))
+    strip = np.asarray(crop.resize((width, height), Image.Resampling.LANCZOS))
+    out = np.zeros((height, length), dtype=np.uint8)
+    if width >= length:
+        start = (width - length) // 2
+        out[:] = strip[:, start : start + length]
+    else:
+        start = (length - width) // 2
+        out[:, start : start + width] = strip
+    return out
+
+
 def siftflow_rerank(query_view: np.ndarray, candidate_views: Sequence[np.ndarray]) -> np.ndarray:
     """SIFT-flow distances (alignment energy per pixel, symmetrised) from the query's best
     view to each candidate's, at :data:`SIFTFLOW_SIZE` pixels a side. (k,) float64."""
