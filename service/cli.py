@@ -77,6 +77,10 @@ def _stop(process: subprocess.Popen[bytes], grace_seconds: float = 30.0) -> None
 
 
 def _worker(args: argparse.Namespace) -> int:
+    # One BLAS thread per pool process: the sparse eigensolves of segmentation ran 2-6x
+    # slower with OpenBLAS threads fighting the other jobs for two cores. Set before numpy
+    # is first imported (the task modules import it).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from service.jobs.kinds import QUEUES
     from workers.celery_app import app
 

@@ -59,19 +59,23 @@ def _current_key(request: Request, session: SessionDep) -> ApiKey | None:
 OptionalKey = Annotated[ApiKey | None, Depends(_current_key)]
 
 
-def require(permission: Permission) -> Callable[[ApiKey | None], ApiKey]:
+def require(*permissions: Permission) -> Callable[[ApiKey | None], ApiKey]:
+    """A key whose role has any of ``permissions``."""
+    wanted = " or ".join(p.value.replace("_", " ") for p in permissions)
+
     def guard(key: OptionalKey) -> ApiKey:
         if key is None:
-            raise Unauthorized(f"this action needs an API key allowed to {permission.value}")
-        if not role_allows(key.role, permission):
-            raise Forbidden(f"a {key.role} key may not {permission.value.replace('_', ' ')}")
+            raise Unauthorized(f"this action needs an API key allowed to {wanted}")
+        if not any(role_allows(key.role, p) for p in permissions):
+            raise Forbidden(f"a {key.role} key may not {wanted}")
         return key
 
-    guard.required_permission = permission  # type: ignore[attr-defined]  # read by the role matrix test
     return guard
 
 
 CuratorKey = Annotated[ApiKey, Depends(require(Permission.write_collection))]
 AnalystKey = Annotated[ApiKey, Depends(require(Permission.analyse))]
 FabricatorKey = Annotated[ApiKey, Depends(require(Permission.fabricate))]
+#: Restoration work on a scan (cut a motif, peel paint): researchers, curators, fabricators.
+RestorerKey = Annotated[ApiKey, Depends(require(Permission.analyse, Permission.fabricate))]
 AdminKey = Annotated[ApiKey, Depends(require(Permission.manage_keys))]

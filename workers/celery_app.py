@@ -20,7 +20,12 @@ from kombu import Queue
 from service.jobs.kinds import QUEUES
 from service.settings import Settings, get_settings
 
-TASK_MODULES = ["workers.tasks.ingest", "workers.tasks.analysis", "workers.tasks.similarity"]
+TASK_MODULES = [
+    "workers.tasks.ingest",
+    "workers.tasks.analysis",
+    "workers.tasks.similarity",
+    "workers.tasks.motifs",
+]
 
 
 def create_celery(settings: Settings) -> Celery:

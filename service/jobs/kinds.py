@@ -17,8 +17,12 @@ class JobKind(NamedTuple):
 INGEST = JobKind("ingest", "heritage.ingest", "ingest")
 ANALYSIS = JobKind("analysis", "heritage.analyse", "analysis")
 SEARCH = JobKind("search", "heritage.search", "analysis")
+SEGMENTATION = JobKind("segmentation", "heritage.segment", "analysis")
+ENHANCEMENT = JobKind("enhancement", "heritage.enhance", "analysis")
 
-JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (INGEST, ANALYSIS, SEARCH)}
+JOB_KINDS: dict[str, JobKind] = {
+    k.name: k for k in (INGEST, ANALYSIS, SEARCH, SEGMENTATION, ENHANCEMENT)
+}
 #: ``similarity`` carries short fanned-out SIFT-flow alignments (not jobs: no job row).
 QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication", "similarity")
 SIMILARITY_QUEUE = "similarity"

@@ -37,13 +37,15 @@ PUBLIC_READS = {
     ("GET", "/searches/{search_id}"),
     ("GET", "/objects/{object_id}/suggestions"),
 }
-PROTECTED = {
+PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/scans"): Permission.write_collection,
     ("DELETE", "/scans/{scan_id}"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/ingest"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/analyses"): Permission.analyse,
     ("POST", "/objects/{object_id}/suggestions"): Permission.analyse,
     ("POST", "/search"): Permission.analyse,
+    ("POST", "/scans/{scan_id}/segmentations"): (Permission.analyse, Permission.fabricate),
+    ("POST", "/scans/{scan_id}/enhancements"): (Permission.analyse, Permission.fabricate),
     (
         "POST",
         "/objects/{object_id}/suggestions/{assignment_id}/accept",
@@ -101,13 +103,15 @@ def _call(client: TestClient, method: str, path: str, headers: dict[str, str]) -
 def test_protected_route_by_role(
     client: TestClient, auth: Callable[[str], dict[str, str]], method: str, path: str
 ) -> None:
-    permission = PROTECTED[(method, path)]
+    needed = PROTECTED[(method, path)]
+    permissions = needed if isinstance(needed, tuple) else (needed,)
+    allowed = set().union(*(ALLOWED_ROLES[p] for p in permissions))
     assert _call(client, method, path, {}) == 401
     assert _call(client, method, path, {"Authorization": "Bearer hk_nope_nope"}) == 401
     assert _call(client, method, path, {"Authorization": "Basic dXNlcjpwYXNz"}) == 401
     for role in Role:
         status = _call(client, method, path, auth(role.value))
-        if role.value in ALLOWED_ROLES[permission]:
+        if role.value in allowed:
             assert status not in (401, 403), (role, status)
         else:
             assert status == 403, (role, status)
