@@ -22,7 +22,10 @@ prefilter), the re-ranking and what follows it, for:
   broker and a real worker (``python -m service.cli worker --queues similarity
   --concurrency 2``) started here and stopped at the end.
 
-Each variant gets one untimed warm-up query first (numba compiles or loads its cache).
+Each variant gets a warm-up query first (numba compiles or loads its cache, the service
+loads its in-memory matrix of the collection), reported apart. Also reported: this process's
+CPU time per query (wall time far above it means the query waited for a busy machine), the
+load average, and a fingerprint of the code measured.
 Writes the figures under ``runs[<backend>]`` of ``--out`` (other backends' runs are kept).
 
     .venv/bin/python bench/bench_retrieval_scale.py [--shapes 10000] [--queries 10]
@@ -63,7 +66,7 @@ from PIL import Image
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from sqlalchemy import create_engine, insert, select, text  # noqa: E402
+from sqlalchemy import create_engine, func, insert, select, text  # noqa: E402
 from sqlalchemy.engine import make_url  # noqa: E402
 from sqlalchemy.orm import Session, sessionmaker  # noqa: E402
 
@@ -86,6 +89,15 @@ VIEW_SIZE = 256
 TARGET_SECONDS = 2.0
 K = 10
 CACHE_VERSION = 1
+#: The code measured, fingerprinted in the output (it changes between runs).
+MEASURED_CODE = (
+    "service/similarity/service.py",
+    "service/similarity/rerank.py",
+    "workers/geometry/retrieval.py",
+    "workers/geometry/siftflow.py",
+    "workers/tasks/similarity.py",
+    "workers/celery_app.py",
+)
 
 
 # --------------------------------------------------------------------------- best views
@@ -436,10 +448,12 @@ def time_variant(
     method: str,
     reranker: Reranker | None,
     prefilter: int,
-) -> list[dict[str, object]]:
-    """One untimed warm-up query (the last query), then each other query once."""
+) -> tuple[float, list[dict[str, object]]]:
+    """The seconds of a warm-up query (the last query: numba loads its cache, the service
+    loads the collection's matrix), then a record of each other query."""
     stopwatch = Stopwatch(reranker) if reranker is not None else None
     out = []
+    cold = 0.0
     count = len(queries.source) - 1
     for i in [count, *range(count)]:
         start, cpu = time.perf_counter(), time.process_time()
@@ -449,6 +463,7 @@ def time_variant(
             )
         total = time.perf_counter() - start
         if i == count:
+            cold = total
             continue
         # CPU of this process, all threads: on a shared machine, wall time >> CPU time
         # tells that the query waited for the cores (not counted: the workers' CPU)
@@ -466,17 +481,22 @@ def time_variant(
         same = [source_of[m.scan_id] == int(queries.source[i]) for m in ranking.matches]
         record["same_source_in_top"] = int(sum(same))
         out.append(record)
-    return out
+    return cold, out
 
 
 def prefilter_anatomy(
     sessions: sessionmaker[Session], queries: Features, prefilter: int
 ) -> dict[str, float]:
-    """The part before re-ranking, taken apart as ``rank`` does it (median seconds)."""
-    parts: dict[str, list[float]] = {"fetch_rows_s": [], "to_array_s": [], "l2_argsort_s": []}
+    """The prefilter's database work taken apart (median seconds): reading every view
+    vector (what a query costs when the service has no matrix of the collection in memory,
+    or its copy is stale), making the matrix, L2 and argsort, and the check of the
+    table's stamp (row count, latest update) that tells whether a kept matrix is stale."""
+    names = ("fetch_rows_s", "to_array_s", "l2_argsort_s", "stamp_check_s")
+    parts: dict[str, list[float]] = {name: [] for name in names}
     statement = select(
         ScanFeatures.scan_id, ScanFeatures.view_vector, ScanFeatures.best_view_sha256
     )
+    stamp = select(func.count(), func.max(ScanFeatures.updated_at)).select_from(ScanFeatures)
     for i in range(len(queries.source) - 1):
         with sessions() as session:
             t0 = time.perf_counter()
@@ -487,7 +507,9 @@ def prefilter_anatomy(
             coarse = np.linalg.norm(collection - queries.view_vector[i], axis=1)
             np.argsort(coarse, kind="stable")[:prefilter]
             t3 = time.perf_counter()
-        for name, seconds in zip(parts, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            session.execute(stamp).one()
+            t4 = time.perf_counter()
+        for name, seconds in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
             parts[name].append(seconds)
     return {name: statistics.median(values) for name, values in parts.items()}
 
@@ -514,7 +536,8 @@ def print_table(variants: dict[str, dict[str, object]]) -> None:
         "after": "after_rerank_s",
         "CPU (here)": "cpu_s",
     }
-    print(f"{'median / max s':<26}" + "".join(f"{c:>18}" for c in columns) + "  target  where")
+    head = "".join(f"{c:>18}" for c in columns)
+    print(f"{'median / max s':<26}{head}{'warm-up':>10}  target  where")
     for name, result in variants.items():
         stats = result["summary"]
         assert isinstance(stats, dict)
@@ -524,7 +547,8 @@ def print_table(variants: dict[str, dict[str, object]]) -> None:
         ]
         verdict = "met" if stats["met_target"] else "MISSED"
         where = ",".join(stats.get("where", ["-"]))
-        print(f"{name:<26}" + "".join(f"{c:>18}" for c in cells) + f"  {verdict:<6}  {where}")
+        row = "".join(f"{c:>18}" for c in cells)
+        print(f"{name:<26}{row}{result['cold_s']:>10.3f}  {verdict:<6}  {where}")
 
 
 # --------------------------------------------------------------------------- main
@@ -540,6 +564,10 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     # time: point it at the temporary directory rather than ./data
     os.environ["HERITAGE_DATA_DIR"] = str(data_dir)
     load_at_start = os.getloadavg()[0]  # the machine may be shared: say how busy it was
+    code = {
+        name: hashlib.sha256((REPO_ROOT / name).read_bytes()).hexdigest()[:12]
+        for name in MEASURED_CODE
+    }
     try:
         built = build_or_load(cache, args.shapes, args.queries, args.seed)
         collection, queries, blob_dir = built.collection, built.queries, built.blob_dir
@@ -557,11 +585,11 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             variants: dict[str, dict[str, object]] = {}
 
             def measure(name: str, method: str, reranker: Reranker | None) -> None:
-                records = time_variant(
+                cold, records = time_variant(
                     sessions, queries, source_of, method=method, reranker=reranker,
                     prefilter=args.prefilter,
                 )  # fmt: skip
-                variants[name] = {"summary": summary(records), "queries": records}
+                variants[name] = {"summary": summary(records), "cold_s": cold, "queries": records}
                 print(f"  {name}: median {variants[name]['summary']['total_s']['median']:.3f} s")
 
             for method in ("d2", "saliency-histogram"):
@@ -582,7 +610,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     )
     print_table(variants)
     print(
-        "before re-ranking, taken apart (median s): "
+        "the prefilter's database work, taken apart (median s): "
         + ", ".join(f"{k} {v:.3f}" for k, v in anatomy.items())
     )
     return {
@@ -603,6 +631,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             "concurrency": args.concurrency,
             "nice": Settings().worker_nice if args.worker_nice is None else args.worker_nice,
         },
+        "code_sha256": code,
         "shapes": args.shapes,
         "queries": args.queries,
         "k": K,

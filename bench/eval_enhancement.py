@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import minimize, minimize_scalar
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
@@ -175,6 +175,42 @@ def evaluate_method(name: str, dataset: Dataset) -> dict[str, Any]:
     }
 
 
+def _best_peel(item: Item) -> float:
+    """The peel alone that brings an item closest to its truth (mean distance)."""
+    truth = item.unpainted_vertices
+    assert truth is not None
+    normals = vertex_normals(item.vertices, item.faces)
+
+    def mean_distance(peel: float) -> float:
+        moved = item.vertices - peel * normals
+        return float(enhancement_distance(moved, truth, item.faces)["mean_mm"])
+
+    return float(minimize_scalar(mean_distance, bounds=(0.0, 3.0), method="bounded").x)
+
+
+def paint_profile(items: list[Item]) -> dict[str, Any]:
+    """What paint did, item by item: the painted-minus-truth offset split along the truth's
+    normals (vertex means, outward positive) and across them, and the best peel alone as a
+    multiple of the paint laid down (coats x film)."""
+    normal, across, ratio = [], [], []
+    for item in items:
+        truth = item.unpainted_vertices
+        assert truth is not None
+        offset = item.vertices - truth
+        truth_normals = vertex_normals(truth, item.faces)
+        along = np.einsum("ij,ij->i", offset, truth_normals)
+        normal.append(along.mean())
+        across.append(np.linalg.norm(offset - along[:, None] * truth_normals, axis=1).mean())
+        paint = item.truth["paint"]
+        ratio.append(_best_peel(item) / (paint["layers"] * paint["thickness_mm"]))
+    return {
+        "mean_normal_offset_mm": float(np.mean(normal)),
+        "mean_tangential_mm": float(np.mean(across)),
+        "best_peel_over_paint_median": float(np.median(ratio)),
+        "best_peel_over_paint_quartiles": [float(q) for q in np.percentile(ratio, [25, 75])],
+    }
+
+
 #: 100,000-vertex generator meshes, 1-3 coats of 0.3 mm and scanner noise, for the
 #: resolution check.
 RESOLUTION_SPECS = [
@@ -228,6 +264,7 @@ def run_evaluation(directory: Path, out: Path) -> dict[str, Any]:
             k: {"coefficients": p.coefficients, "peel": p.peel} for k, p in PRESETS.items()
         },
         "methods": methods,
+        "paint_profile": paint_profile(painted_items(dataset)),
         "resolution_check": resolution_check(),
     }
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -257,6 +294,12 @@ def _print_evaluation(report: dict[str, Any]) -> None:
     )
     print("reduction of the mean distance to the unpainted truth (1 - after / before)")
     print(_table(headers, rows, 1))
+    profile = report["paint_profile"]
+    print(
+        f"paint: {profile['mean_normal_offset_mm']:.3f} mm out along the normals, "
+        f"{profile['mean_tangential_mm']:.3f} mm across; best peel alone "
+        f"{profile['best_peel_over_paint_median']:.2f} x the paint laid down (median)"
+    )
     print("resolution check (100,000 vertices):")
     for row in report["resolution_check"]:
         print(

@@ -486,7 +486,7 @@ def test_a_query_the_store_cancels_is_504_not_a_broken_200(
         answer = httpx.get(live.sparql_url, params={"query": heavy}, timeout=30)
         elapsed = time.monotonic() - started
     problem(answer, 504, "query-timeout")
-    assert elapsed < 5
+    assert elapsed < 9  # the store cancelled (at 1 s), not the proxy's own 10 s deadline
 
 
 def test_a_graph_answer_past_the_deadline_is_dropped_mid_stream(

@@ -69,9 +69,9 @@ __all__ = [
 K_MAX: int = 64
 #: The paper's stop rule: the mean neighbourhood exceeds this fraction of the vertices.
 NEIGHBOURHOOD_FRACTION: float = 0.1
-#: Largest operator ``𝓛_u`` kept, in non-zero entries. Measured ~33 bytes each at peak, so
-#: ~3 GiB (the 4 GiB a worker is allowed, less the mesh). The 10 % rule fits under it up to
-#: ~31,600 vertices; the presets' 3-ring up to ~2.7 million (docs/enhancement.md).
+#: Largest operator ``𝓛_u`` kept, in non-zero entries. Measured ~32 bytes each at peak, so
+#: ~3 GiB (under the 4 GiB the saliency target allows a worker). The 10 % rule fits under it
+#: up to ~31,600 vertices; the presets' 3-ring up to ~2.7 million (docs/enhancement.md).
 NONZERO_BUDGET: int = 100_000_000
 
 StopRule = Literal["neighbourhood", "max_scales", "budget"]
@@ -237,7 +237,8 @@ def multiscale_representation(
     v, f = _checked_mesh(vertices, faces)
     max_scales = _checked_count("max_scales", max_scales, 1)
     nonzero_budget = _checked_count("nonzero_budget", nonzero_budget, 1)
-    if not (isinstance(neighbourhood_fraction, float | int) and 0 < neighbourhood_fraction <= 1):
+    fraction = neighbourhood_fraction
+    if isinstance(fraction, bool) or not (isinstance(fraction, float | int) and 0 < fraction <= 1):
         raise ValueError(f"neighbourhood_fraction must lie in (0, 1], not {neighbourhood_fraction}")
     lhat = _unit_free_lhat(v, f)
     n = lhat.shape[0]
@@ -367,7 +368,7 @@ def enhance(
         assert coefficients is not None
         s = _checked_coefficients(coefficients)
     peel = 0.0 if peel is None else peel
-    if not (isinstance(peel, float | int) and np.isfinite(peel)):
+    if isinstance(peel, bool) or not (isinstance(peel, float | int) and np.isfinite(peel)):
         raise ValueError(f"peel must be a finite number, not {peel!r}")
     needed = len(s)
     while needed and s[needed - 1] == 1.0:
@@ -385,8 +386,8 @@ def enhance(
             )
         if preset is None:
             raise ValueError(
-                f"{needed} coefficients given but the mesh has {multiscale.levels} detail "
-                f"levels (stopped by {multiscale.stopped_by})"
+                f"the coefficients reach level {needed} but the mesh has {multiscale.levels} "
+                f"detail levels (stopped by {multiscale.stopped_by})"
             )
         needed = multiscale.levels
     used = tuple(s[:needed])
