@@ -123,17 +123,24 @@ def normalised_view(
 
 
 def siftflow_rerank(query_view: np.ndarray, candidate_views: Sequence[np.ndarray]) -> np.ndarray:
-    """SIFT-flow distances (alignment energy per pixel, symmetrised) from the query's best
-    view to each candidate's, at :data:`SIFTFLOW_SIZE` pixels a side. (k,) float64."""
+    """SIFT-flow distances from the query's best view to each candidate's: alignment energy
+    per pixel between :func:`normalised_view` strips, the better of the candidate as seen
+    and turned 180 degrees (a best view may show a moulding upside down), symmetrised.
+
+    Normalising doubled p@4 and raised mAP from 0.19 to 0.31 against the stored views at
+    128 x 128 on a 36-scan subset of the labelled set (``bench/experiment_view_normalisation``,
+    ``docs/retrieval.md``). (k,) float64."""
     from workers.geometry.siftflow import siftflow_distance
 
-    query = _resized(query_view, SIFTFLOW_SIZE)
-    return np.array(
-        [
-            siftflow_distance(query, _resized(view, SIFTFLOW_SIZE), symmetric=True)
-            for view in candidate_views
-        ]
-    )
+    query = normalised_view(query_view)
+
+    def distance(view: np.ndarray) -> float:
+        strip = normalised_view(view)
+        one_way = [siftflow_distance(query, s) for s in (strip, strip[::-1, ::-1])]
+        other_way = [siftflow_distance(s, query) for s in (strip, strip[::-1, ::-1])]
+        return 0.5 * (min(one_way) + min(other_way))
+
+    return np.array([distance(view) for view in candidate_views])
 
 
 def descriptor_distances(query: np.ndarray, collection: np.ndarray, method: str) -> np.ndarray:

@@ -12,6 +12,7 @@ from workers.geometry.retrieval import (
     descriptor_distances,
     flat_boundary_fraction,
     mould_probability,
+    normalised_view,
     siftflow_rerank,
     view_vector,
     vote_labels,
@@ -95,3 +96,27 @@ def test_view_vector_ignores_brightness_and_siftflow_reranks_by_alignment() -> N
     other = (rng.random((64, 64)) * 200).astype(np.uint8)
     distances = siftflow_rerank(base, [base, other])
     assert distances[0] == pytest.approx(0.0, abs=1e-9) and distances[1] > distances[0]
+
+
+def _strip_view(texture: np.ndarray, angle: float, scale: float) -> np.ndarray:
+    """A textured bar (a moulding seen from the front) on black, turned and scaled."""
+    from PIL import Image
+
+    bar = Image.fromarray(texture).resize((round(160 * scale), round(32 * scale)))
+    canvas = Image.new("L", (256, 256))
+    canvas.paste(bar, ((256 - bar.width) // 2, (256 - bar.height) // 2))
+    return np.asarray(canvas.rotate(angle, resample=Image.Resampling.BILINEAR))
+
+
+def test_normalised_views_undo_roll_scale_and_upside_down() -> None:
+    rng = np.random.default_rng(5)
+    ornament = (40 + rng.random((16, 80)) * 200).astype(np.uint8)
+    other = (40 + rng.random((16, 80)) * 200).astype(np.uint8)
+    level = _strip_view(ornament, 0, 1.0)
+    strip = normalised_view(_strip_view(ornament, 35, 0.7))
+    assert strip.shape == (48, 240) and strip.dtype == np.uint8
+    rows = np.nonzero(strip.max(axis=1) > 8)[0]
+    assert rows.min() <= 1 and rows.max() >= 46  # the bar fills the height after turning
+    turned = [_strip_view(ornament, 35, 0.7), _strip_view(ornament, 180, 1.2)]
+    distances = siftflow_rerank(level, [*turned, _strip_view(other, 35, 0.7)])
+    assert max(distances[:2]) < distances[2]
