@@ -24,7 +24,7 @@ from service.rdf_sync import SCAN, build_graph
 from service.scans.models import ScanStatus
 from service.scans.schemas import ScanOut, ScanPage
 from service.scans.service import ScanService
-from service.scans.upload import receive_upload
+from service.scans.upload import mesh_upload_body, receive_upload
 from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
 router = APIRouter(prefix="/scans", tags=["scans"])
@@ -53,31 +53,7 @@ MEDIA_TYPES = {
             Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge, UnsupportedMediaType
         ),
     },
-    openapi_extra={
-        "requestBody": {
-            "required": True,
-            "content": {
-                "multipart/form-data": {
-                    "schema": {
-                        "type": "object",
-                        "required": ["file"],
-                        "properties": {
-                            "file": {
-                                "type": "string",
-                                "format": "binary",
-                                "description": f"The scan: {', '.join(SUPPORTED_FORMATS)}",
-                            },
-                            "units": {
-                                "type": "string",
-                                "enum": ["mm", "cm", "m", "in", "ft"],
-                                "description": "Length unit of the coordinates, if known",
-                            },
-                        },
-                    }
-                }
-            },
-        }
-    },
+    openapi_extra=mesh_upload_body("The scan"),
 )
 async def upload_scan(
     request: Request,

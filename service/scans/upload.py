@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from typing import Any
 
 from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.requests import ClientDisconnect, Request
@@ -15,6 +16,30 @@ from service.errors import Invalid, PayloadTooLarge, UnsupportedMediaType
 FILE_FIELD = "file"
 MAX_TEXT_FIELD_BYTES = 64 * 1024
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def mesh_upload_body(file_description: str, **fields: dict[str, Any]) -> dict[str, Any]:
+    """The OpenAPI request body of a multipart mesh upload: the ``file`` part and ``units``,
+    plus ``fields``."""
+    from workers.geometry.mesh_io import SUPPORTED_FORMATS
+
+    properties: dict[str, Any] = {
+        "file": {
+            "type": "string",
+            "format": "binary",
+            "description": f"{file_description}: {', '.join(SUPPORTED_FORMATS)}",
+        },
+        "units": {
+            "type": "string",
+            "enum": ["mm", "cm", "m", "in", "ft"],
+            "description": "Length unit of the coordinates, if known",
+        },
+        **fields,
+    }
+    schema = {"type": "object", "required": ["file"], "properties": properties}
+    return {
+        "requestBody": {"required": True, "content": {"multipart/form-data": {"schema": schema}}}
+    }
 
 
 @dataclass

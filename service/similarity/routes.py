@@ -36,11 +36,10 @@ from service.jobs.models import Job, JobStatus
 from service.jobs.service import JobService
 from service.keys.permissions import Permission, role_allows
 from service.scans.service import ScanService
-from service.scans.upload import receive_upload
+from service.scans.upload import mesh_upload_body, receive_upload
 from service.settings import Settings
 from service.similarity.rerank import CeleryReranker, LocalReranker, Reranker
 from service.similarity.service import Match, QueryFeatures, Ranking, SimilarityService
-from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
 router = APIRouter(tags=["similarity"])
 
@@ -88,12 +87,28 @@ def _items(matches: list[Match]) -> list[SimilarScan]:
     ]
 
 
-def _rerank_info(ranking: Ranking, candidates: int) -> RerankInfo | None:
+def _rerank_info(ranking: Ranking) -> RerankInfo | None:
     r = ranking.reranked
     if r is None:
         return None
     return RerankInfo(
-        candidates=candidates, where=r.where, tasks=r.tasks, seconds=round(r.seconds, 3)
+        candidates=len(r.distances), where=r.where, tasks=r.tasks, seconds=round(r.seconds, 3)
+    )
+
+
+def _ranking_options(request: Request, settings: Settings, blobs: BlobStore) -> dict[str, Any]:
+    return {
+        "reranker": _reranker(request, settings, blobs),
+        "prefilter": settings.similarity_prefilter,
+    }
+
+
+def _page(ranking: Ranking, method: str, **ids: Any) -> SimilarPage:
+    return SimilarPage(
+        method=method,
+        items=_items(ranking.matches),
+        rerank=_rerank_info(ranking),
+        **ids,
     )
 
 
@@ -127,47 +142,20 @@ def similar_scans(
     best-view prefilter; `d2`: the D2 shape distribution; `saliency-histogram`: the saliency
     histogram."""
     ranking = SimilarityService(session, settings.base_iri).similar(
-        scan_id,
-        k=k,
-        method=method,
-        reranker=_reranker(request, settings, blobs),
-        prefilter=settings.similarity_prefilter,
+        scan_id, k=k, method=method, **_ranking_options(request, settings, blobs)
     )
-    return SimilarPage(
-        scan_id=scan_id,
-        method=method,
-        items=_items(ranking.matches),
-        rerank=_rerank_info(ranking, min(settings.similarity_prefilter, len(ranking.matches))),
-    )
+    return _page(ranking, method, scan_id=scan_id)
 
 
-_SEARCH_BODY: dict[str, Any] = {
-    "requestBody": {
-        "required": True,
-        "content": {
-            "multipart/form-data": {
-                "schema": {
-                    "type": "object",
-                    "required": ["file"],
-                    "properties": {
-                        "file": {
-                            "type": "string",
-                            "format": "binary",
-                            "description": f"The query mesh: {', '.join(SUPPORTED_FORMATS)}",
-                        },
-                        "store": {
-                            "type": "boolean",
-                            "default": False,
-                            "description": "Keep the mesh as a scan of the collection "
-                            "(curator key); it is ingested and analysed like any upload",
-                        },
-                        "units": {"type": "string", "enum": ["mm", "cm", "m", "in", "ft"]},
-                    },
-                }
-            }
-        },
-    }
-}
+_SEARCH_BODY = mesh_upload_body(
+    "The query mesh",
+    store={
+        "type": "boolean",
+        "default": False,
+        "description": "Keep the mesh as a scan of the collection (curator key); it is "
+        "ingested and analysed like any upload",
+    },
+)
 
 
 def _flag(raw: str | None, name: str) -> bool:
@@ -293,19 +281,10 @@ def search_results(
         features["best_view_sha256"], features["flat_boundary_fraction"],
     )  # fmt: skip
     ranking = SimilarityService(session, settings.base_iri).rank(
-        query,
-        k=k,
-        method=method,
-        reranker=_reranker(request, settings, blobs),
-        prefilter=settings.similarity_prefilter,
+        query, k=k, method=method, **_ranking_options(request, settings, blobs)
     )
-    return SimilarPage(
-        search_id=job.id,
-        method=method,
-        items=_items(ranking.matches),
-        rerank=_rerank_info(ranking, min(settings.similarity_prefilter, len(ranking.matches))),
-        links={"query_best_view": f"/jobs/{job.id}/files/best-view.png", "job": f"/jobs/{job.id}"},
-    )
+    links = {"query_best_view": f"/jobs/{job.id}/files/best-view.png", "job": f"/jobs/{job.id}"}
+    return _page(ranking, method, search_id=job.id, links=links)
 
 
 @router.get(
