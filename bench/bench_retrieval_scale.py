@@ -58,6 +58,7 @@ from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
@@ -77,7 +78,12 @@ from service.migrate import upgrade  # noqa: E402
 from service.scans.models import Scan, ScanStatus  # noqa: E402
 from service.settings import Settings  # noqa: E402
 from service.similarity.models import ScanFeatures  # noqa: E402
-from service.similarity.rerank import CeleryReranker, LocalReranker, Reranked, Reranker  # noqa: E402
+from service.similarity.rerank import (  # noqa: E402
+    CeleryReranker,
+    LocalReranker,
+    Reranked,
+    Reranker,
+)
 from service.similarity.service import QueryFeatures, SimilarityService  # noqa: E402
 from workers.geometry.pictures import png_bytes  # noqa: E402
 from workers.geometry.retrieval import view_vector  # noqa: E402
@@ -448,7 +454,7 @@ def time_variant(
     method: str,
     reranker: Reranker | None,
     prefilter: int,
-) -> tuple[float, list[dict[str, object]]]:
+) -> tuple[float, list[dict[str, Any]]]:
     """The seconds of a warm-up query (the last query: numba loads its cache, the service
     loads the collection's matrix), then a record of each other query."""
     stopwatch = Stopwatch(reranker) if reranker is not None else None
@@ -467,7 +473,7 @@ def time_variant(
             continue
         # CPU of this process, all threads: on a shared machine, wall time >> CPU time
         # tells that the query waited for the cores (not counted: the workers' CPU)
-        record: dict[str, object] = {"total_s": total, "cpu_s": time.process_time() - cpu}
+        record: dict[str, Any] = {"total_s": total, "cpu_s": time.process_time() - cpu}
         if ranking.reranked is not None and stopwatch is not None:
             before = stopwatch.entered - start
             record |= {
@@ -514,20 +520,20 @@ def prefilter_anatomy(
     return {name: statistics.median(values) for name, values in parts.items()}
 
 
-def summary(records: list[dict[str, object]]) -> dict[str, object]:
-    out: dict[str, object] = {}
+def summary(records: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
     for field in ("total_s", "before_rerank_s", "rerank_s", "after_rerank_s", "cpu_s"):
-        values = [float(r[field]) for r in records if field in r]  # type: ignore[arg-type]
+        values = [float(r[field]) for r in records if field in r]
         if values:
             out[field] = {"median": statistics.median(values), "max": max(values)}
     wheres = {str(r["where"]) for r in records if "where" in r}
     if wheres:
         out["where"] = sorted(wheres)
-    out["met_target"] = max(float(r["total_s"]) for r in records) <= TARGET_SECONDS  # type: ignore[arg-type]
+    out["met_target"] = max(float(r["total_s"]) for r in records) <= TARGET_SECONDS
     return out
 
 
-def print_table(variants: dict[str, dict[str, object]]) -> None:
+def print_table(variants: dict[str, dict[str, Any]]) -> None:
     """Median / max seconds per variant, one row each."""
     columns = {
         "total": "total_s",
@@ -540,7 +546,6 @@ def print_table(variants: dict[str, dict[str, object]]) -> None:
     print(f"{'median / max s':<26}{head}{'warm-up':>10}  target  where")
     for name, result in variants.items():
         stats = result["summary"]
-        assert isinstance(stats, dict)
         cells = [
             f"{stats[f]['median']:.3f} / {stats[f]['max']:.3f}" if f in stats else "-"
             for f in columns.values()
@@ -554,7 +559,14 @@ def print_table(variants: dict[str, dict[str, object]]) -> None:
 # --------------------------------------------------------------------------- main
 
 
-def run(args: argparse.Namespace) -> dict[str, object]:
+def code_fingerprint() -> dict[str, str]:
+    return {
+        name: hashlib.sha256((REPO_ROOT / name).read_bytes()).hexdigest()[:12]
+        for name in MEASURED_CODE
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
     cache = args.cache_dir
     owned_cache = args.no_cache
     if owned_cache:
@@ -564,10 +576,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     # time: point it at the temporary directory rather than ./data
     os.environ["HERITAGE_DATA_DIR"] = str(data_dir)
     load_at_start = os.getloadavg()[0]  # the machine may be shared: say how busy it was
-    code = {
-        name: hashlib.sha256((REPO_ROOT / name).read_bytes()).hexdigest()[:12]
-        for name in MEASURED_CODE
-    }
+    code = code_fingerprint()
     try:
         built = build_or_load(cache, args.shapes, args.queries, args.seed)
         collection, queries, blob_dir = built.collection, built.queries, built.blob_dir
@@ -582,7 +591,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             source_of = dict(zip(scan_ids, collection.source.tolist(), strict=True))
             blobs = BlobStore(blob_dir)
 
-            variants: dict[str, dict[str, object]] = {}
+            variants: dict[str, dict[str, Any]] = {}
 
             def measure(name: str, method: str, reranker: Reranker | None) -> None:
                 cold, records = time_variant(
@@ -632,6 +641,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             "nice": Settings().worker_nice if args.worker_nice is None else args.worker_nice,
         },
         "code_sha256": code,
+        # the worker imports the code when it starts: an edit meanwhile is measured there
+        "code_changed_during_run": code_fingerprint() != code,
         "shapes": args.shapes,
         "queries": args.queries,
         "k": K,
@@ -715,19 +726,22 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--build-only", action="store_true", help="fill the cache and exit")
     args = parser.parse_args()
+    # a SIGTERM must unwind like Ctrl-C, so that the worker is stopped and the PostgreSQL
+    # database and the temporary directory are removed on the way out
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     if args.build_only:
         build_or_load(args.cache_dir, args.shapes, args.queries, args.seed)
         return
 
     result = run(args)
+    if result["code_changed_during_run"]:
+        print("WARNING: the measured code changed during the run; the figures mix versions")
     # one file for both backends: keep the other backend's run
-    document: dict[str, object] = {"runs": {}}
+    document: dict[str, Any] = {"runs": {}}
     if args.out.is_file():
         with suppress(ValueError):
             document = json.loads(args.out.read_text())
-    runs = document.setdefault("runs", {})
-    assert isinstance(runs, dict)
-    runs[str(result["backend"])] = result
+    document.setdefault("runs", {})[result["backend"]] = result
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(document, indent=1) + "\n")
     print(f"wrote {args.out}")
