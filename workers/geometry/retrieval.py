@@ -10,7 +10,9 @@ import numpy as np
 
 __all__ = [
     "FLAT_BOUNDARY_MOULD_THRESHOLD",
-    "SIFTFLOW_SIZE",
+    "NORMALISED_HEIGHT",
+    "NORMALISED_LENGTH",
+    "normalised_view",
     "VIEW_VECTOR_SIZE",
     "siftflow_rerank",
     "view_vector",
@@ -29,8 +31,6 @@ FLAT_BOUNDARY_MOULD_THRESHOLD = 0.09
 _FLAT_BOUNDARY_SPREAD = 0.012
 
 
-#: Side of the best views that SIFT flow aligns (down from 256: 0.07 s a pair, not 0.3 s).
-SIFTFLOW_SIZE = 128
 #: Side of the prefilter's thumbnail of the best view.
 VIEW_VECTOR_SIZE = 16
 
