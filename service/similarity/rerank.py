@@ -61,9 +61,17 @@ class CeleryReranker:
     long analyses), the group is revoked and the API aligns the candidates itself: the
     query is slower, never lost."""
 
-    def __init__(self, celery: Celery, blobs: BlobStore, *, chunk: int, timeout: float) -> None:
+    def __init__(
+        self,
+        celery: Celery,
+        blobs: BlobStore,
+        *,
+        chunk: int,
+        timeout: float,
+        queue: str = SIMILARITY_QUEUE,
+    ) -> None:
         self.celery, self.blobs = celery, blobs
-        self.chunk, self.timeout = chunk, timeout
+        self.chunk, self.timeout, self.queue = chunk, timeout, queue
 
     def __call__(self, query_view: str, candidate_views: Sequence[str]) -> Reranked:
         from celery import group
@@ -77,7 +85,7 @@ class CeleryReranker:
             return Reranked(np.zeros(0), "workers", 0, 0.0)
         signature = self.celery.signature
         result = group(
-            signature(SIFTFLOW_DISTANCES_TASK, args=(query_view, c), queue=SIMILARITY_QUEUE)
+            signature(SIFTFLOW_DISTANCES_TASK, args=(query_view, c), queue=self.queue)
             for c in chunks
         ).apply_async()
         try:

@@ -3,6 +3,7 @@ a real Celery worker (a group whose answers come back through the result backend
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -11,7 +12,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
+from service.blobs import BlobStore
 from service.settings import Settings
+from service.similarity.rerank import CeleryReranker, LocalReranker
 from tests.conftest import wait_for
 from tests.service.test_analysis import _wait_job
 from tests.service.test_similarity import _analysed_scan, _object
@@ -123,13 +126,24 @@ def test_similar_scans_fanned_out_match_the_api_and_survive_a_silent_queue(
     np.testing.assert_allclose(
         [i["distance"] for i in own["items"]], [i["distance"] for i in fanned["items"]]
     )
-    # workers that do not answer in time: the API aligns the candidates itself
-    for impatient in _client_with(
-        settings, siftflow_fanout=True, siftflow_fanout_timeout_seconds=0.001
-    ):
-        late = impatient.get(f"/scans/{scans['egg']}/similar", params={"method": "siftflow"})
-        assert late.status_code == 200 and late.json()["rerank"]["where"] == "api"
-        assert [i["scan_id"] for i in late.json()["items"]] == [i["scan_id"] for i in own["items"]]
+    # workers that do not answer in time (here: nobody consumes the queue): the API aligns
+    # the candidates itself, and the query is slower but answered
+    views = [
+        hashlib.sha256(client.get(f"/scans/{scans[n]}/views/best.png").content).hexdigest()
+        for n in ("egg", "bead", "fret")
+    ]
+    celery, blobs = fanout_client.app.state.celery, BlobStore(settings.blob_root)  # type: ignore[attr-defined]
+    unattended = "similarity-unattended"
+    try:
+        late = CeleryReranker(celery, blobs, chunk=1, timeout=0.5, queue=unattended)(
+            views[0], views[1:]
+        )
+    finally:
+        with celery.connection_for_write() as connection:
+            connection.default_channel.queue_purge(unattended)
+    assert (late.where, late.tasks) == ("api", 0) and late.seconds >= 0.5
+    here = LocalReranker(blobs)(views[0], views[1:])
+    np.testing.assert_allclose(late.distances, here.distances)
 
 
 def test_search_with_store_adds_an_analysed_scan(
