@@ -20,6 +20,7 @@ from service.assignments.routes import router as assignments_router
 from service.blobs import BlobStore
 from service.db import make_engine, make_session_factory
 from service.errors import install_problem_handlers
+from service.fabrication.routes import router as fabrication_router
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.routes import router as jobs_router
 from service.jobs.service import JobService
@@ -140,6 +141,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
     app.include_router(analyses_router)
     app.include_router(similarity_router)
     app.include_router(motifs_router)
+    app.include_router(fabrication_router)
     app.include_router(jobs_router)
     app.include_router(keys_router)
     app.include_router(objects_router)

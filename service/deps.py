@@ -78,4 +78,8 @@ AnalystKey = Annotated[ApiKey, Depends(require(Permission.analyse))]
 FabricatorKey = Annotated[ApiKey, Depends(require(Permission.fabricate))]
 #: Restoration work on a scan (cut a motif, peel paint): researchers, curators, fabricators.
 RestorerKey = Annotated[ApiKey, Depends(require(Permission.analyse, Permission.fabricate))]
+#: Fabrication orders: fabricators and curators.
+FabricationKey = Annotated[
+    ApiKey, Depends(require(Permission.fabricate, Permission.write_collection))
+]
 AdminKey = Annotated[ApiKey, Depends(require(Permission.manage_keys))]

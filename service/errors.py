@@ -35,6 +35,10 @@ class Invalid(AppError):
     status, type_slug, title = 422, "invalid-input", "The input is not valid"
 
 
+class Unprintable(Invalid):
+    type_slug, title = "unprintable", "The order cannot be printed"
+
+
 class InvalidMesh(Invalid):
     type_slug, title = "invalid-mesh", "The file is not a usable mesh"
 

@@ -25,6 +25,7 @@ TASK_MODULES = [
     "workers.tasks.analysis",
     "workers.tasks.similarity",
     "workers.tasks.motifs",
+    "workers.tasks.fabrication",
 ]
 
 

@@ -19,9 +19,10 @@ ANALYSIS = JobKind("analysis", "heritage.analyse", "analysis")
 SEARCH = JobKind("search", "heritage.search", "analysis")
 SEGMENTATION = JobKind("segmentation", "heritage.segment", "analysis")
 ENHANCEMENT = JobKind("enhancement", "heritage.enhance", "analysis")
+FABRICATION = JobKind("fabrication", "heritage.fabricate", "fabrication")
 
 JOB_KINDS: dict[str, JobKind] = {
-    k.name: k for k in (INGEST, ANALYSIS, SEARCH, SEGMENTATION, ENHANCEMENT)
+    k.name: k for k in (INGEST, ANALYSIS, SEARCH, SEGMENTATION, ENHANCEMENT, FABRICATION)
 }
 #: ``similarity`` carries short fanned-out SIFT-flow alignments (not jobs: no job row).
 QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication", "similarity")

@@ -36,6 +36,7 @@ PUBLIC_READS = {
     ("GET", "/scans/{scan_id}/similar"),
     ("GET", "/searches/{search_id}"),
     ("GET", "/objects/{object_id}/suggestions"),
+    ("GET", "/fabrication-jobs/{job_id}"),
 }
 PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/scans"): Permission.write_collection,
@@ -46,6 +47,7 @@ PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/search"): Permission.analyse,
     ("POST", "/scans/{scan_id}/segmentations"): (Permission.analyse, Permission.fabricate),
     ("POST", "/scans/{scan_id}/enhancements"): (Permission.analyse, Permission.fabricate),
+    ("POST", "/fabrication-jobs"): (Permission.fabricate, Permission.write_collection),
     (
         "POST",
         "/objects/{object_id}/suggestions/{assignment_id}/accept",

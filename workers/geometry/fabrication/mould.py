@@ -1,0 +1,107 @@
+"""Digital fabrication of moulds (seed 000 §5.1): the silicone negative of a printed master,
+and the open box the silicone is poured in ("the printed part ... encased in a box without a
+top").
+
+The master lies on its flat back on the box floor and silicone is poured over it, so the
+negative is the box's inside minus the master: open where the master's back was. Turned
+over, that opening is the pour face for the plaster, whose free surface becomes the cast's
+flat back.
+"""
+
+from __future__ import annotations
+
+import math
+
+from workers.geometry.fabrication.solid import Solid, Unprintable, from_manifold, to_manifold
+
+__all__ = ["casting_mould", "mould_box"]
+
+#: The negative's pour face stops this far above the master's back, so the kernel never
+#: meets two coplanar faces there; a plaster cast's back is screeded flat anyway.
+_POUR_FACE_OFFSET_MM = 0.05
+
+
+def _check_positive(**values: float) -> None:
+    for key, value in values.items():
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{key} must be positive, not {value}")
+
+
+def casting_mould(master: Solid, *, wall_mm: float = 10.0, name: str = "mould") -> Solid:
+    """The silicone negative of ``master`` (a closed solid lying on its back, Z = 0).
+
+    A block ``wall_mm`` larger than the master on every side but the back, minus the master,
+    turned over so that the cavity opens upwards (the pour face on top, at the block's
+    highest Z). Watertight: the cavity is part of the block's one closed surface.
+
+    Returns
+    -------
+    Solid
+        ``info``: ``wall_mm``, ``cavity_mm3`` (the plaster one cast takes), ``silicone_mm3``,
+        ``pour_face`` (``"+Z"``).
+    """
+    _check_positive(wall_mm=wall_mm)
+    import manifold3d
+
+    low, high = master.bounds
+    if low[2] < -1e-6:
+        raise Unprintable("the master must lie on its back (Z >= 0) to be moulded")
+    size = high - low
+    block = manifold3d.Manifold.cube(
+        (
+            float(size[0] + 2 * wall_mm),
+            float(size[1] + 2 * wall_mm),
+            float(high[2] + wall_mm - _POUR_FACE_OFFSET_MM),
+        )
+    ).translate((float(low[0] - wall_mm), float(low[1] - wall_mm), _POUR_FACE_OFFSET_MM))
+    master_manifold = to_manifold(master)
+    negative = block - master_manifold
+    cavity = block.volume() - negative.volume()
+    if cavity <= 0:
+        raise Unprintable("the master leaves no cavity in the mould")
+    # turn it over (half a turn about X), so the cavity opens upwards, then rest it on Z = 0
+    negative = negative.rotate((180.0, 0.0, 0.0))
+    box = negative.bounding_box()
+    negative = negative.translate((-box[0], -box[1], -box[2]))
+    return from_manifold(
+        negative,
+        name,
+        {
+            "wall_mm": wall_mm,
+            "cavity_mm3": cavity,
+            "silicone_mm3": negative.volume(),
+            "pour_face": "+Z",
+        },
+    )
+
+
+def mould_box(
+    master: Solid, *, wall_mm: float = 10.0, box_wall_mm: float = 3.0, name: str = "mould-box"
+) -> Solid:
+    """The open-topped box the silicone is poured in around ``master``: its inside is the
+    block of :func:`casting_mould`, its walls and floor ``box_wall_mm`` thick.
+
+    Returns
+    -------
+    Solid
+        ``info``: ``inside_mm`` (x, y, z), ``box_wall_mm``.
+    """
+    _check_positive(wall_mm=wall_mm, box_wall_mm=box_wall_mm)
+    import manifold3d
+
+    low, high = master.bounds
+    inside = (
+        float(high[0] - low[0] + 2 * wall_mm),
+        float(high[1] - low[1] + 2 * wall_mm),
+        float(high[2] + wall_mm),
+    )
+    outer = manifold3d.Manifold.cube(
+        (inside[0] + 2 * box_wall_mm, inside[1] + 2 * box_wall_mm, inside[2] + box_wall_mm)
+    )
+    # the hollow overshoots the rim so the top is open, not a skin of zero thickness
+    hollow = manifold3d.Manifold.cube((inside[0], inside[1], inside[2] + 1.0)).translate(
+        (box_wall_mm, box_wall_mm, box_wall_mm)
+    )
+    return from_manifold(
+        outer - hollow, name, {"inside_mm": list(inside), "box_wall_mm": box_wall_mm}
+    )
