@@ -35,6 +35,9 @@ __all__ = ["PRODUCTS", "Order", "OrderResult", "Part", "SourceSurface", "fabrica
 
 PRODUCTS = ("motif", "run", "pieces", "mould", "profile")
 
+#: A whole scan (no segmentation) is trimmed this fraction of its length inside each end.
+_END_TRIM = 0.01
+
 
 @dataclass(frozen=True)
 class SourceSurface:
@@ -114,16 +117,23 @@ def _motif(source: SourceSurface, order: Order) -> tuple[Solid, float | None]:
         axis = extrusion_axis(source.vertices, source.faces)[0]
     else:
         axis = source.axis
+    between = source.between
+    if between is None:
+        # a whole scan: trim its (often ragged) ends flat, a hair inside, so they close as
+        # planar walls; the length is not a period
+        along = source.vertices @ (np.asarray(axis) / np.linalg.norm(axis))
+        margin = _END_TRIM * float(np.ptp(along))
+        between = (float(along.min()) + margin, float(along.max()) - margin)
     motif = relief_solid(
         source.vertices,
         source.faces,
         axis=axis,
-        between=source.between,
+        between=between,
         thickness_mm=order.thickness_mm,
         mm_per_unit=source.mm_per_unit,
-        name="motif",
+        name="motif" if source.between is not None else "relief",
     )
-    return motif, motif.info.get("period_mm")
+    return motif, motif.info["period_mm"] if source.between is not None else None
 
 
 def _needs_period(period: float | None, product: str) -> float:
@@ -257,6 +267,8 @@ def fabricate(source: SourceSurface, order: Order) -> OrderResult:
         summary["profile_points"] = np.round(points, 3).tolist()
         return OrderResult(parts, summary | _totals(parts))
 
+    if product == "run" and source.between is None:
+        _needs_period(None, product)
     motif, period = _motif(source, order)
     summary["period_mm"] = period
     summary["motif_size_mm"] = [round(float(v), 3) for v in motif.extents]
