@@ -4,7 +4,7 @@ with the workflow comparison of the case study."""
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -17,7 +17,7 @@ from workers.geometry.mouldings import PATTERNS, MouldingSpec, generate_moulding
 PRINTER = (150.0, 120.0, 120.0)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _generated(pattern: str, kind: str):  # type: ignore[no-untyped-def]
     return generate_moulding(
         MouldingSpec(
