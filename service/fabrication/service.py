@@ -16,7 +16,8 @@ from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import FABRICATION, SEGMENTATION
 from service.jobs.models import Job, JobStatus
 from service.jobs.service import JobService
-from service.scans.models import Scan, ScanStatus
+from service.scans.models import Scan
+from service.scans.service import ready_scan
 from service.settings import Settings
 from workers.geometry.fabrication.profile import polyline_crossings
 
@@ -32,14 +33,7 @@ class FabricationService:
         self.jobs = JobService(session, dispatcher, settings)
 
     def _ready_scan(self, scan_id: str) -> Scan:
-        scan = self.session.get(Scan, scan_id)
-        if scan is None:
-            raise NotFound(f"no scan {scan_id}")
-        if scan.status != ScanStatus.ready or not scan.mesh_report:
-            raise Conflict(f"scan {scan_id} is {scan.status}; only ingested scans can be made")
-        if int(scan.mesh_report.get("face_count", 0)) == 0:
-            raise Conflict(f"scan {scan_id} has no faces (a point cloud): nothing to print")
-        return scan
+        return ready_scan(self.session, scan_id, to="made into prints")
 
     def _segmentation(self, job_id: str) -> tuple[Job, dict[str, Any]]:
         job = self.session.get(Job, job_id)

@@ -9,13 +9,14 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from service.errors import Conflict, Invalid, NotFound
+from service.errors import Invalid
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import ENHANCEMENT, SEGMENTATION
 from service.jobs.models import Job
 from service.jobs.service import JobService
 from service.motifs.schemas import EnhancementRequest, SegmentationRequest
-from service.scans.models import Scan, ScanStatus
+from service.scans.models import Scan
+from service.scans.service import ready_scan
 from service.settings import Settings
 
 #: How far outside the scan's bounding box a given anchor point may lie (of its diagonal).
@@ -30,14 +31,7 @@ class MotifService:
         self.jobs = JobService(session, dispatcher, settings)
 
     def _ready_scan(self, scan_id: str) -> Scan:
-        scan = self.session.get(Scan, scan_id)
-        if scan is None:
-            raise NotFound(f"no scan {scan_id}")
-        if scan.status != ScanStatus.ready or not scan.mesh_report:
-            raise Conflict(f"scan {scan_id} is {scan.status}; only ingested scans can be cut")
-        if int(scan.mesh_report.get("face_count", 0)) == 0:
-            raise Conflict(f"scan {scan_id} has no faces (a point cloud): there is no surface")
-        return scan
+        return ready_scan(self.session, scan_id, to="cut")
 
     def request_segmentation(self, scan_id: str, request: SegmentationRequest) -> Job:
         scan = self._ready_scan(scan_id)

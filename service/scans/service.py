@@ -32,6 +32,19 @@ log = logging.getLogger(__name__)
 KNOWN_UNITS = ("mm", "cm", "m", "in", "ft")
 
 
+def ready_scan(session: Session, scan_id: str, *, to: str) -> Scan:
+    """The scan, ingested and with a surface, for a job that will ``to`` it ("cut", "make"):
+    404 when it does not exist, 409 while it is not ready or has no faces."""
+    scan = session.get(Scan, scan_id)
+    if scan is None:
+        raise NotFound(f"no scan {scan_id}")
+    if scan.status != ScanStatus.ready or not scan.mesh_report:
+        raise Conflict(f"scan {scan_id} is {scan.status}; only ingested scans can be {to}")
+    if int(scan.mesh_report.get("face_count", 0)) == 0:
+        raise Conflict(f"scan {scan_id} has no faces (a point cloud): there is no surface")
+    return scan
+
+
 class Registered(NamedTuple):
     scan: Scan
     created: bool

@@ -40,7 +40,8 @@ def _source(pattern: str, kind: str, *, motif: bool = True) -> SourceSurface:
     axis = np.asarray(truth["axis"]["direction"])
     start = float(np.asarray(truth["axis"]["origin"]) @ axis)
     first, second = (truth["motif_boundaries_mm"] or [0.0, 40.0, 80.0])[1:3]
-    return SourceSurface(scan.vertices, scan.faces, axis=axis, between=(start + first, start + second))  # fmt: skip
+    between = (start + first, start + second)
+    return SourceSurface(scan.vertices, scan.faces, axis=axis, between=between)
 
 
 def _check(order: Order, source: SourceSurface) -> dict:  # type: ignore[type-arg]
