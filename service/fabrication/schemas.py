@@ -41,6 +41,9 @@ class PrinterParameters(BaseModel):
 class FabricationParameters(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    scan_units: Literal["mm", "cm", "m", "in", "ft"] | None = Field(
+        default=None, description="the scan's coordinates are in these (default: its units)"
+    )
     thickness_mm: float = Field(
         default=5.0, gt=0, le=200, description="the flat back, behind the deepest point"
     )

@@ -153,12 +153,22 @@ def test_a_running_mould_profile_from_a_polyline_and_from_the_scan(
     )
     job = _finished(client, given.json()["id"]).json()
     [plate] = job["result"]["pieces"]
+    # the polyline is in mm whatever the scan's units; a scan in cm is cut 10 x larger
+    in_cm = _order(
+        client,
+        auth,
+        source={"scan_id": segmented["scan_id"]},
+        product="profile",
+        parameters={"scan_units": "cm"},
+    )
+    points_cm = np.asarray(_finished(client, in_cm.json()["id"]).json()["result"]["profile_points"])
     assert plate["size_mm"][2] == pytest.approx(4.0)
     _printable_files(client, job, [250.0, 210.0, 210.0])
     cut = _order(client, auth, source={"scan_id": segmented["scan_id"]}, product="profile")
     job = _finished(client, cut.json()["id"]).json()
     points = np.asarray(job["result"]["profile_points"])
     assert len(points) >= 4 and np.ptp(points[:, 1]) > 40  # the moulding's height
+    assert np.ptp(points_cm[:, 1]) == pytest.approx(10 * np.ptp(points[:, 1]), rel=0.01)
     _printable_files(client, job, [250.0, 210.0, 210.0])
 
 

@@ -18,13 +18,14 @@ from workers.geometry.fabrication.orders import Order, SourceSurface, fabricate
 from workers.geometry.fabrication.solid import Unprintable
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
 from workers.runtime import JobContext, JobOutcome, run_job
-from workers.tasks.motifs import _load, _units
+from workers.tasks.motifs import MM_PER_UNIT, _load, _units
 
 UNPRINTABLE = "The order cannot be printed"
 
 
 def _order(params: dict[str, Any]) -> Order:
     given = dict(params.get("parameters") or {})
+    given.pop("scan_units", None)  # read with the source
     printer = given.pop("printer", None) or {}
     profile = given.pop("profile", None)
     build_volume = tuple(float(v) for v in given.pop("build_volume_mm", (250.0, 210.0, 210.0)))
@@ -49,7 +50,8 @@ def _source(ctx: JobContext) -> SourceSurface | JobOutcome:
     if isinstance(loaded, JobOutcome):
         return loaded
     scan, mesh = loaded
-    mm, _ = _units(scan)
+    units = (ctx.params.get("parameters") or {}).get("scan_units")
+    mm = MM_PER_UNIT[units] if units else _units(scan)[0]
     segmentation_id = (ctx.params.get("source") or {}).get("segmentation_id")
     if segmentation_id is None:
         return SourceSurface(mesh.vertices, mesh.faces, mm_per_unit=mm)
