@@ -15,6 +15,7 @@ __all__ = [
     "normalised_view",
     "VIEW_VECTOR_SIZE",
     "siftflow_rerank",
+    "strip_turned",
     "view_vector",
     "Vote",
     "descriptor_distances",
@@ -122,23 +123,40 @@ def normalised_view(
     return out
 
 
-def siftflow_rerank(query_view: np.ndarray, candidate_views: Sequence[np.ndarray]) -> np.ndarray:
-    """SIFT-flow distances from the query's best view to each candidate's: alignment energy
-    per pixel between :func:`normalised_view` strips, the better of the candidate as seen
-    and turned 180 degrees (a best view may show a moulding upside down), symmetrised.
+def _unit(values: np.ndarray) -> np.ndarray:
+    centred = values - values.mean()
+    return centred / max(float(np.linalg.norm(centred)), 1e-12)
 
-    Normalising doubled p@4 and raised mAP from 0.19 to 0.31 against the stored views at
-    128 x 128 on a 36-scan subset of the labelled set (``bench/experiment_view_normalisation``,
-    ``docs/retrieval.md``). (k,) float64."""
+
+def strip_turned(query_strip: np.ndarray, candidate_strip: np.ndarray) -> bool:
+    """Does the candidate's :func:`normalised_view` strip read best turned 180 degrees? Its
+    row-mean profile (the moulding's cross-section, across the strip) is compared with the
+    query's, as it is and reversed."""
+    query = _unit(query_strip.astype(np.float64).mean(axis=1))
+    candidate = _unit(candidate_strip.astype(np.float64).mean(axis=1))
+    return bool(query @ candidate[::-1] > query @ candidate)
+
+
+def siftflow_rerank(query_view: np.ndarray, candidate_views: Sequence[np.ndarray]) -> np.ndarray:
+    """SIFT-flow distances from the query's best view to each candidate's: the alignment
+    energy per pixel of the query's :func:`normalised_view` strip onto the candidate's, the
+    candidate turned 180 degrees first when :func:`strip_turned` says it reads upside down.
+
+    One alignment per candidate. Normalising doubled p@4 and raised mAP from 0.19 to 0.31
+    against the stored 128 x 128 views on a 36-scan subset of the labelled set
+    (``bench/experiment_view_normalisation``). On the same subset, aligning both
+    orientations in both directions (4 alignments, the rule before) scored p@1 0.306, p@4
+    0.208, mAP 0.302; this rule scores 0.306, 0.201 and 0.294 at a quarter of the cost
+    (``bench/experiment_rerank_alignments``, ``docs/retrieval.md``). (k,) float64."""
     from workers.geometry.siftflow import siftflow_distance
 
     query = normalised_view(query_view)
 
     def distance(view: np.ndarray) -> float:
         strip = normalised_view(view)
-        one_way = [siftflow_distance(query, s) for s in (strip, strip[::-1, ::-1])]
-        other_way = [siftflow_distance(s, query) for s in (strip, strip[::-1, ::-1])]
-        return 0.5 * (min(one_way) + min(other_way))
+        if strip_turned(query, strip):
+            strip = strip[::-1, ::-1]
+        return siftflow_distance(query, strip)
 
     return np.array([distance(view) for view in candidate_views])
 

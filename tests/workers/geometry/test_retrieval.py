@@ -14,6 +14,7 @@ from workers.geometry.retrieval import (
     mould_probability,
     normalised_view,
     siftflow_rerank,
+    strip_turned,
     view_vector,
     vote_labels,
 )
@@ -120,3 +121,13 @@ def test_normalised_views_undo_roll_scale_and_upside_down() -> None:
     turned = [_strip_view(ornament, 35, 0.7), _strip_view(ornament, 180, 1.2)]
     distances = siftflow_rerank(level, [*turned, _strip_view(other, 35, 0.7)])
     assert max(distances[:2]) < distances[2]
+
+
+def test_a_strip_read_upside_down_is_turned_before_it_is_aligned() -> None:
+    rng = np.random.default_rng(8)
+    # a cross-section that is not symmetric: bright at the top, dark below, some texture
+    profile = np.linspace(220, 40, 48)[:, None]
+    strip = np.clip(profile + rng.normal(0, 10, (48, 240)), 0, 255).astype(np.uint8)
+    other = np.clip(profile + rng.normal(0, 10, (48, 240)), 0, 255).astype(np.uint8)
+    assert strip_turned(strip, other) is False
+    assert strip_turned(strip, other[::-1, ::-1]) is True
