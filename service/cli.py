@@ -81,16 +81,20 @@ def _worker(args: argparse.Namespace) -> int:
     # slower with OpenBLAS threads fighting the other jobs for two cores. Set before numpy
     # is first imported (the task modules import it).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    settings = get_settings()
+    concurrency = args.concurrency or settings.worker_concurrency
+    # numba's threads shared out between the pool processes: with 2 processes of 2 threads
+    # on 2 cores, fanned-out SIFT-flow alignments took 2-3x longer (docs/performance.md)
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // concurrency)))
     from service.jobs.kinds import QUEUES
     from workers.celery_app import app
 
-    settings = get_settings()
     if settings.worker_nice:
         os.nice(settings.worker_nice)  # inherited by the pool processes
     argv = [
         "worker",
         f"--loglevel={args.log_level}",
-        f"--concurrency={args.concurrency or settings.worker_concurrency}",
+        f"--concurrency={concurrency}",
         f"--queues={args.queues or ','.join(QUEUES)}",
         "--pool=prefork",
         "--without-mingle",
