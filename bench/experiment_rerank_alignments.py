@@ -19,6 +19,11 @@ flip j), C[i, j] = flow(flip i -> j)), and scores p@1, p@4 and mAP of:
 * ``two-one-way``, ``two-as-seen``, ``one-as-seen``: both orientations one way; no turn both
   ways; no turn one way.
 
+Then, for the adopted rule (``one-profile``), which prefilter keeps its quality when SIFT flow
+re-ranks only the top M: the stored ``view_vector``, vectors of the normalised strips (the
+better of the strip and its turn) at three sizes, D2 and the saliency histogram: p@4 for M
+in 4 ... 24 against the exhaustive ranking.
+
 Writes ``docs/bench/rerank_alignments.json``; the matrices are cached beside the set.
 
     python -m bench.experiment_rerank_alignments [--per-class 4]
@@ -36,7 +41,13 @@ import numpy as np
 from bench.eval.dataset import DEFAULT_DATA_DIR, load_dataset
 from bench.eval.methods import item_analysis
 from bench.eval.metrics import retrieval_scores
-from workers.geometry.retrieval import normalised_view, strip_turned
+from bench.eval_retrieval import reranked
+from workers.geometry.retrieval import (
+    descriptor_distances,
+    normalised_view,
+    strip_turned,
+    view_vector,
+)
 from workers.geometry.siftflow import siftflow_distance
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench" / "rerank_alignments.json"
@@ -70,6 +81,55 @@ def _pixel_choice(strips: list[np.ndarray]) -> np.ndarray:
     turned = [unit(s[::-1, ::-1]) for s in strips]
     n = len(strips)
     return np.array([[flat[i] @ turned[j] > flat[i] @ flat[j] for j in range(n)] for i in range(n)])
+
+
+def _strip_vectors(strips: list[np.ndarray], width: int, height: int) -> np.ndarray:
+    from PIL import Image
+
+    def unit(strip: np.ndarray) -> np.ndarray:
+        small = Image.fromarray(strip).resize((width, height), Image.Resampling.BILINEAR)
+        x = np.asarray(small, dtype=np.float64).ravel()
+        x -= x.mean()
+        return x / max(float(np.linalg.norm(x)), 1e-12)
+
+    plain = np.stack([unit(s) for s in strips])
+    turned = np.stack([unit(s[::-1, ::-1]) for s in strips])
+    return np.minimum(  # type: ignore[no-any-return]
+        np.linalg.norm(plain[:, None] - plain[None], axis=2),
+        np.linalg.norm(plain[:, None] - turned[None], axis=2),
+    )
+
+
+def _prefilter_sweep(
+    chosen: list, strips: list[np.ndarray], energy: np.ndarray, labels: list[str]
+) -> dict[str, dict[str, float]]:  # type: ignore[type-arg]
+    analyses = [item_analysis(item) for item in chosen]
+    stored = np.stack([view_vector(a.best_view) for a in analyses])
+    d2 = np.stack([a.d2 for a in analyses])
+    histograms = np.stack([a.saliency_histogram for a in analyses])
+    coarse = {
+        "view_vector": np.linalg.norm(stored[:, None] - stored[None], axis=2),
+        "strip-40x8": _strip_vectors(strips, 40, 8),
+        "strip-80x16": _strip_vectors(strips, 80, 16),
+        "strip-120x24": _strip_vectors(strips, 120, 24),
+        "d2": np.stack([descriptor_distances(row, d2, "d2") for row in d2]),
+        "saliency-hist": np.stack(
+            [descriptor_distances(row, histograms, "saliency-histogram") for row in histograms]
+        ),
+    }
+    energy = energy.copy()
+    np.fill_diagonal(energy, 0.0)
+    out = {
+        "exhaustive": {"all": round(float(retrieval_scores(energy, labels)["overall"]["p@4"]), 4)}
+    }
+    for name, distances in coarse.items():
+        out[name] = {
+            str(m): round(
+                float(retrieval_scores(reranked(energy, distances, m), labels)["overall"]["p@4"]), 4
+            )
+            for m in (4, 8, 12, 16, 24)
+        }
+    return out
 
 
 def main() -> int:
@@ -117,12 +177,16 @@ def main() -> int:
         print(f"{name:14s} {results[name]}")
     for name in ("agree-profile", "agree-pixels"):
         print(f"{name}: the cheap orientation agrees with the energy's on {results[name]:.1%}")
+    prefilters = _prefilter_sweep(chosen, strips, variants["one-profile"], labels)
+    for name, row in prefilters.items():
+        print(f"prefilter {name:12s} p@4 by M {row}")
     record = {
         "scans": len(chosen),
         "per_class": args.per_class,
         "alignments_seconds": round(seconds, 1),
         "alignments_per_candidate": {"four": 4, "two-*": 2, "one-*": 1},
         "results": results,
+        "prefilter_p@4_by_m": prefilters,
     }
     OUT.write_text(json.dumps(record, indent=2) + "\n")
     return 0
