@@ -44,6 +44,7 @@ from bench.eval.methods import (
     get_method,
     item_analysis,
     prefilter_distances,
+    service_siftflow_matrix,
     siftflow_matrices,
 )
 from workers.geometry.retrieval import (
@@ -238,6 +239,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"SIFT flow mean displacement (the paper's score), same flows, {how}, symmetrised",
         flows["displacement"],
         flow_s,
+    )
+    tick = time.perf_counter()
+    matrices["siftflow-service"] = (
+        "SIFT flow as the service ranks (siftflow_rerank): normalised strips, one alignment "
+        "query to candidate, the candidate turned when its profile reads upside down",
+        service_siftflow_matrix(items, progress=not args.quiet),
+        time.perf_counter() - tick,
     )
     for name in ("saliency-histogram", "d2", "extent", "random"):
         method = get_method("retrieval", name)

@@ -825,6 +825,34 @@ def siftflow_matrices(
     return out
 
 
+def service_siftflow_matrix(items: Sequence[Item], *, progress: bool = False) -> np.ndarray:
+    """SIFT-flow distances as the service ranks with them (``siftflow_rerank``: normalised
+    strips, one alignment query to candidate, the candidate turned when its profile reads
+    upside down): row i is query i against every other scan; not symmetrised, as a query's
+    ranking needs only its own row. Cached in ``<data>/analysis/siftflow-service.npz``."""
+    from workers.geometry.retrieval import siftflow_rerank
+
+    views = [item_analysis(item).best_view for item in items]
+    key = hashlib.sha256(b"".join(v.tobytes() for v in views)).hexdigest()[:24]
+    cache_path = _data_dir(items[0]) / "analysis" / "siftflow-service.npz"
+    if cache_path.is_file():
+        with np.load(cache_path, allow_pickle=False) as stored:
+            if str(stored["key"]) == key:
+                return np.asarray(stored["d"])
+    n = len(items)
+    d = np.zeros((n, n))
+    tick = time.perf_counter()
+    for i in range(n):
+        others = [j for j in range(n) if j != i]
+        d[i, others] = siftflow_rerank(views[i], [views[j] for j in others])
+        if progress:
+            print(f"siftflow (service): {i + 1}/{n} queries, {time.perf_counter() - tick:.0f} s",
+                  file=sys.stderr)  # fmt: skip
+    cache_path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache_path, key=np.array(key), d=d)
+    return d
+
+
 def _siftflow_method(score: str, mode: str) -> Callable[[Sequence[Item]], np.ndarray]:
     def method(items: Sequence[Item]) -> np.ndarray:
         return siftflow_matrices(items, mode=mode)[score]

@@ -145,19 +145,23 @@ def _needs_period(period: float | None, product: str) -> float:
     return period
 
 
-def _fit(solid: Solid, order: Order, *, period: float | None, pins: bool) -> list[Solid]:
-    """``solid`` as it is when it fits the printer, else its pieces."""
-    if placement(solid.extents, order.build_volume_mm) is not None:
-        return [solid]
+def _split(solid: Solid, order: Order, *, period: float | None, pins: bool) -> list[Solid]:
     split = split_to_fit(
         solid,
         build_volume=order.build_volume_mm,
         period_mm=period,
         pins=PinSpec() if pins else None,
     )
+    return split.pieces
+
+
+def _fit(solid: Solid, order: Order, *, period: float | None, pins: bool) -> list[Solid]:
+    """``solid`` as it is when it fits the printer, else its pieces (named after it)."""
+    if placement(solid.extents, order.build_volume_mm) is not None:
+        return [solid]
     return [
         Solid(p.vertices, p.faces, f"{solid.name}-{p.name}", {**p.info, "of": solid.name})
-        for p in split.pieces
+        for p in _split(solid, order, period=period, pins=pins)
     ]
 
 
@@ -278,25 +282,15 @@ def fabricate(source: SourceSurface, order: Order) -> OrderResult:
     elif product in ("run", "pieces"):
         whole = motif
         if order.length_mm is not None or product == "run":
-            length = (
-                order.length_mm if order.length_mm is not None else _needs_period(period, product)
-            )
-            whole = tiled_run(
-                motif, _needs_period(period, product), length, phase_mm=order.phase_mm
-            )
+            repeat = _needs_period(period, product)
+            length = order.length_mm if order.length_mm is not None else repeat
+            whole = tiled_run(motif, repeat, length, phase_mm=order.phase_mm)
             summary["run"] = {k: whole.info[k] for k in ("length_mm", "repeats", "copies")}
+        # a run is split only when it must; pieces are what was asked for, so always split
         pieces = (
             _fit(whole, order, period=period, pins=pins)
             if product == "run"
-            else [
-                Solid(p.vertices, p.faces, p.name, p.info)
-                for p in split_to_fit(
-                    whole,
-                    build_volume=order.build_volume_mm,
-                    period_mm=period,
-                    pins=PinSpec() if pins else None,
-                ).pieces
-            ]
+            else _split(whole, order, period=period, pins=pins)
         )
         parts += [_part(p, "print", order) for p in pieces]
         if order.corner_angle_deg is not None:
