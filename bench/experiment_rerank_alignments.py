@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.eval.dataset import DEFAULT_DATA_DIR, load_dataset
+from bench.eval.dataset import DEFAULT_DATA_DIR, first_per_class, load_dataset
 from bench.eval.methods import item_analysis
 from bench.eval.metrics import retrieval_scores
 from bench.eval_retrieval import reranked
@@ -137,10 +137,7 @@ def main() -> int:
     parser.add_argument("--per-class", type=int, default=4)
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR)
     args = parser.parse_args()
-    items = load_dataset(args.data).items
-    chosen = []
-    for pattern in sorted({item.pattern for item in items}):
-        chosen += [item for item in items if item.pattern == pattern][: args.per_class]
+    chosen = first_per_class(load_dataset(args.data).items, args.per_class)
     labels = [item.pattern for item in chosen]
     strips = [normalised_view(item_analysis(item).best_view) for item in chosen]
     cache = args.data / "analysis" / f"experiment-alignments-{args.per_class}.npz"

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.eval.dataset import DEFAULT_DATA_DIR, load_dataset
+from bench.eval.dataset import DEFAULT_DATA_DIR, first_per_class, load_dataset
 from bench.eval.methods import best_view_image, item_analysis
 from bench.eval.metrics import retrieval_scores
 from bench.eval_retrieval import reranked
@@ -50,10 +50,7 @@ def main() -> int:
     parser.add_argument("--per-class", type=int, default=4)
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR)
     args = parser.parse_args()
-    items = load_dataset(args.data).items
-    chosen = []
-    for pattern in sorted({item.pattern for item in items}):
-        chosen += [item for item in items if item.pattern == pattern][: args.per_class]
+    chosen = first_per_class(load_dataset(args.data).items, args.per_class)
     labels = [item.pattern for item in chosen]
     vectors = np.stack([view_vector(item_analysis(item).best_view) for item in chosen])
     coarse = np.linalg.norm(vectors[:, None, :] - vectors[None, :, :], axis=2)

@@ -379,6 +379,15 @@ class Dataset:
         }
 
 
+def first_per_class(items: Sequence[Item], per_class: int) -> list[Item]:
+    """The first ``per_class`` items of each pattern, classes in name order (the subsets
+    the experiments run on)."""
+    chosen: list[Item] = []
+    for pattern in sorted({item.pattern for item in items}):
+        chosen += [item for item in items if item.pattern == pattern][:per_class]
+    return chosen
+
+
 def load_dataset(directory: str | os.PathLike[str] = DEFAULT_DATA_DIR) -> Dataset:
     """Read a set written by :func:`build_dataset`.
 

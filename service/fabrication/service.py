@@ -16,7 +16,6 @@ from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import FABRICATION, SEGMENTATION
 from service.jobs.models import Job, JobStatus
 from service.jobs.service import JobService
-from service.scans.models import Scan
 from service.scans.service import ready_scan
 from service.settings import Settings
 from workers.geometry.fabrication.profile import polyline_crossings
@@ -31,9 +30,6 @@ class FabricationService:
     ) -> None:
         self.session = session
         self.jobs = JobService(session, dispatcher, settings)
-
-    def _ready_scan(self, scan_id: str) -> Scan:
-        return ready_scan(self.session, scan_id, to="made into prints")
 
     def _segmentation(self, job_id: str) -> tuple[Job, dict[str, Any]]:
         job = self.session.get(Job, job_id)
@@ -54,10 +50,10 @@ class FabricationService:
         source, product, parameters = request.source, request.product, request.parameters
         if source.segmentation_id is not None:
             segmentation, result = self._segmentation(source.segmentation_id)
-            scan = self._ready_scan(str(segmentation.scan_id))
+            scan = ready_scan(self.session, str(segmentation.scan_id), to="made into prints")
             period = float(result["period_mm"])
         else:
-            scan = self._ready_scan(str(source.scan_id))
+            scan = ready_scan(self.session, str(source.scan_id), to="made into prints")
             period = None
         if product in _PERIODIC and period is None:
             raise Unprintable(

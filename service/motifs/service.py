@@ -15,7 +15,6 @@ from service.jobs.kinds import ENHANCEMENT, SEGMENTATION
 from service.jobs.models import Job
 from service.jobs.service import JobService
 from service.motifs.schemas import EnhancementRequest, SegmentationRequest
-from service.scans.models import Scan
 from service.scans.service import ready_scan
 from service.settings import Settings
 
@@ -30,11 +29,8 @@ class MotifService:
         self.session = session
         self.jobs = JobService(session, dispatcher, settings)
 
-    def _ready_scan(self, scan_id: str) -> Scan:
-        return ready_scan(self.session, scan_id, to="cut")
-
     def request_segmentation(self, scan_id: str, request: SegmentationRequest) -> Job:
-        scan = self._ready_scan(scan_id)
+        scan = ready_scan(self.session, scan_id, to="cut")
         report: dict[str, Any] = scan.mesh_report or {}
         anchor = request.anchor
         if isinstance(anchor, int) and anchor >= int(report["vertex_count"]):
@@ -54,5 +50,5 @@ class MotifService:
         return self.jobs.create(SEGMENTATION.name, scan_id=scan.id, params=request.job_params())
 
     def request_enhancement(self, scan_id: str, request: EnhancementRequest) -> Job:
-        scan = self._ready_scan(scan_id)
+        scan = ready_scan(self.session, scan_id, to="cut")
         return self.jobs.create(ENHANCEMENT.name, scan_id=scan.id, params=request.job_params())
