@@ -72,7 +72,7 @@ class Settings(BaseSettings):
     )
     analysis_view_size: int = Field(default=256, ge=32, le=2048)
     similarity_prefilter: int = Field(
-        default=16,
+        default=32,  # docs/retrieval.md: p@4 0.33 at 32 vs 0.25 at 16; 1.6 s at 10k shapes
         ge=1,
         le=1000,
         description="Best-view prefilter: how many candidates SIFT flow re-ranks",
