@@ -15,46 +15,48 @@ from workers.celery_app import app
 from workers.geometry.fabrication.estimates import PrinterSettings
 from workers.geometry.fabrication.export import preview_png, stl_bytes, threemf_bytes
 from workers.geometry.fabrication.orders import Order, SourceSurface, fabricate
-from workers.geometry.fabrication.solid import Unprintable
+from workers.geometry.fabrication.solid import DEFAULT_BUILD_VOLUME_MM, Unprintable
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
 from workers.runtime import JobContext, JobOutcome, run_job
-from workers.tasks.motifs import MM_PER_UNIT, _load, _units
+from workers.tasks.motifs import MM_PER_UNIT, load_scan, ready_scan, scan_units
 
 UNPRINTABLE = "The order cannot be printed"
 
 
 def _order(params: dict[str, Any]) -> Order:
+    """The API's order (service.fabrication.schemas, every field filled) as the algorithm's;
+    the defaults live there and in ``PrinterSettings``, not here."""
     given = dict(params.get("parameters") or {})
     given.pop("scan_units", None)  # read with the source
-    printer = given.pop("printer", None) or {}
+    printer = dict(given.pop("printer", None) or {})
+    if "speed_mm_s" in printer:
+        printer["print_speed_mm_s"] = printer.pop("speed_mm_s")
     profile = given.pop("profile", None)
-    build_volume = tuple(float(v) for v in given.pop("build_volume_mm", (250.0, 210.0, 210.0)))
+    build_volume = tuple(float(v) for v in given.pop("build_volume_mm", DEFAULT_BUILD_VOLUME_MM))
     return Order(
         product=params["product"],
         profile=None if profile is None else tuple((float(y), float(z)) for y, z in profile),
         build_volume_mm=build_volume,  # type: ignore[arg-type]
-        printer=PrinterSettings(
-            print_speed_mm_s=printer.get("speed_mm_s", 60.0),
-            layer_height_mm=printer.get("layer_height_mm", 0.2),
-            line_width_mm=printer.get("line_width_mm", 0.4),
-            infill=printer.get("infill", 0.2),
-            density_g_cm3=printer.get("density_g_cm3", 1.24),
-            build_volume_mm=build_volume,  # type: ignore[arg-type]
-        ),
+        printer=PrinterSettings(**printer, build_volume_mm=build_volume),  # type: ignore[arg-type]
         **given,
     )
 
 
 def _source(ctx: JobContext) -> SourceSurface | JobOutcome:
-    loaded = _load(ctx)
-    if isinstance(loaded, JobOutcome):
-        return loaded
-    scan, mesh = loaded
     units = (ctx.params.get("parameters") or {}).get("scan_units")
-    mm = MM_PER_UNIT[units] if units else _units(scan)[0]
     segmentation_id = (ctx.params.get("source") or {}).get("segmentation_id")
     if segmentation_id is None:
+        loaded = load_scan(ctx)
+        if isinstance(loaded, JobOutcome):
+            return loaded
+        scan, mesh = loaded
+        mm = MM_PER_UNIT[units] if units else scan_units(scan)[0]
         return SourceSurface(mesh.vertices, mesh.faces, mm_per_unit=mm)
+    # from a segmentation only its motif is read, not the whole scan
+    found = ready_scan(ctx)
+    if isinstance(found, JobOutcome):
+        return found
+    mm = MM_PER_UNIT[units] if units else scan_units(found)[0]
     job = ctx.session.get(Job, segmentation_id)
     motif_file = next((f for f in job.files if f.name == "motif.ply"), None) if job else None
     if job is None or not job.result or motif_file is None:

@@ -13,6 +13,8 @@ from service.rdf_sync import SCAN
 from service.scans.models import Scan, ScanStatus
 from workers.celery_app import app
 from workers.geometry.enhancement import enhance, enhancement_previews
+from workers.geometry.fabrication.export import stl_bytes
+from workers.geometry.fabrication.solid import Solid
 from workers.geometry.mesh_io import LoadedMesh, MeshFormatError, load_mesh
 from workers.geometry.mesh_write import encode_ply
 from workers.geometry.segmentation import SegmentationParams, motif_preview, segment_motif
@@ -22,12 +24,21 @@ from workers.runtime import JobContext, JobOutcome, run_job
 MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "ft": 304.8}
 
 
-def _load(ctx: JobContext) -> tuple[Scan, LoadedMesh] | JobOutcome:
+def ready_scan(ctx: JobContext) -> Scan | JobOutcome:
+    """The job's scan, if it still exists and is ingested."""
     scan = ctx.session.get(Scan, ctx.scan_id) if ctx.scan_id else None
     if scan is None:
         return JobOutcome.failed("Scan not found", f"scan {ctx.scan_id} was deleted")
     if scan.status != ScanStatus.ready:
         return JobOutcome.failed("The scan is not ready", f"scan {scan.id} is {scan.status}")
+    return scan
+
+
+def load_scan(ctx: JobContext) -> tuple[Scan, LoadedMesh] | JobOutcome:
+    """The job's scan and its mesh, or the outcome that says why there is nothing to use."""
+    scan = ready_scan(ctx)
+    if isinstance(scan, JobOutcome):
+        return scan
     ctx.progress(0.02, f"reading {scan.format.upper()}")
     try:
         mesh = load_mesh(ctx.blobs.path(scan.sha256), scan.format)
@@ -38,19 +49,11 @@ def _load(ctx: JobContext) -> tuple[Scan, LoadedMesh] | JobOutcome:
     return scan, mesh
 
 
-def _units(scan: Scan) -> tuple[float, str]:
+def scan_units(scan: Scan) -> tuple[float, str]:
     """(mm per unit, where the unit came from)."""
     if scan.units in MM_PER_UNIT:
         return MM_PER_UNIT[scan.units], f"the scan's units ({scan.units})"
     return 1.0, "assumed millimetres: the scan's units are unknown"
-
-
-def _stl(vertices: np.ndarray, faces: np.ndarray) -> bytes:
-    import trimesh
-
-    data = trimesh.Trimesh(vertices, faces, process=False).export(file_type="stl")
-    assert isinstance(data, bytes)  # binary STL
-    return data
 
 
 def _segmentation_params(options: dict[str, Any]) -> SegmentationParams:
@@ -71,11 +74,11 @@ def _point(value: np.ndarray | None) -> list[float] | None:
 
 
 def segment_scan(ctx: JobContext) -> JobOutcome:
-    loaded = _load(ctx)
+    loaded = load_scan(ctx)
     if isinstance(loaded, JobOutcome):
         return loaded
     scan, mesh = loaded
-    mm, units_source = _units(scan)
+    mm, units_source = scan_units(scan)
     anchor = ctx.params.get("anchor")
     ctx.progress(0.1, "finding the anchor, its match and the cutting planes")
     try:
@@ -116,7 +119,8 @@ def segment_scan(ctx: JobContext) -> JobOutcome:
         }
         ply = encode_ply(result.motif_vertices, result.motif_faces, units=scan.units)
         ctx.save_file("motif.ply", ply, "application/x-ply")
-        ctx.save_file("motif.stl", _stl(result.motif_vertices, result.motif_faces), "model/stl")
+        motif = Solid(result.motif_vertices, result.motif_faces, "motif")
+        ctx.save_file("motif.stl", stl_bytes(motif), "model/stl")
     ctx.save_file("preview.png", motif_preview(result, mesh.vertices, mesh.faces), "image/png")
     ctx.save_json("segmentation.json", summary)
     OutboxRepository(ctx.session).add(SCAN, scan.id)  # the motif joins the scan's graph
@@ -129,12 +133,12 @@ def segment_scan(ctx: JobContext) -> JobOutcome:
 
 
 def enhance_scan(ctx: JobContext) -> JobOutcome:
-    loaded = _load(ctx)
+    loaded = load_scan(ctx)
     if isinstance(loaded, JobOutcome):
         return loaded
     scan, mesh = loaded
     ctx.progress(0.1, "building the multiscale representation")
-    mm, units_source = _units(scan)
+    mm, units_source = scan_units(scan)
     peel_mm = ctx.params.get("peel_mm")
     try:
         result = enhance(

@@ -23,7 +23,7 @@ from workers.geometry.fabrication.estimates import (
     print_estimate,
 )
 from workers.geometry.fabrication.mould import casting_mould, mould_box
-from workers.geometry.fabrication.pieces import PinSpec, split_to_fit
+from workers.geometry.fabrication.pieces import PinSpec, max_run_length, run_count, split_to_fit
 from workers.geometry.fabrication.printer import placement
 from workers.geometry.fabrication.profile import profile_from_scan, profile_plate
 from workers.geometry.fabrication.relief import relief_solid
@@ -177,20 +177,6 @@ def _part(solid: Solid, role: str, order: Order) -> Part:
     return Part(solid, role, check, estimate)
 
 
-def _max_piece_length(cross_section: np.ndarray, build_volume: tuple[float, float, float]) -> float:
-    """The longest piece of a run of this (Y, Z) cross-section that fits, by bisection."""
-    low, high = 0.0, float(math.hypot(build_volume[0], build_volume[1]) + build_volume[2])
-    if placement(np.array([1e-3, *cross_section]), build_volume) is None:
-        return 0.0
-    for _ in range(40):
-        middle = (low + high) / 2
-        if placement(np.array([middle, *cross_section]), build_volume) is None:
-            high = middle
-        else:
-            low = middle
-    return low
-
-
 def compare_workflows(
     motif: Solid,
     period_mm: float,
@@ -198,23 +184,24 @@ def compare_workflows(
     order: Order,
     *,
     mould: Solid,
+    master_pieces: list[Solid],
 ) -> dict[str, Any]:
     """Direct printing of the ornament vs. a printed master cast in silicone moulds (seed 000
     §5.3), for ``order_length_mm`` of moulding: pieces, print hours and material.
 
     Direct: the whole length printed; its piece count from the longest piece of this
     cross-section that fits the printer, its hours and material scaled from the motif's
-    estimate (a run is the motif repeated). Moulds: one master motif printed (its pieces),
-    one silicone mould, and one plaster cast per motif of the length."""
+    estimate (a run is the motif repeated). Moulds: one master motif printed
+    (``master_pieces``: the motif as it fits the printer, with pins), one silicone mould
+    (``mould``), and one plaster cast per motif of the length."""
     motifs_needed = math.ceil(order_length_mm / period_mm - 1e-9)
     motif_estimate = print_estimate(motif, order.printer)
-    longest = _max_piece_length(motif.extents[1:], order.build_volume_mm)
-    reserve = PinSpec().length_mm if longest > PinSpec().length_mm else 0.0
-    direct_pieces = math.ceil(order_length_mm / (longest - reserve)) if longest > reserve else None
+    longest = max_run_length(motif.extents[1], motif.extents[2], order.build_volume_mm)
+    direct_pieces = run_count(order_length_mm, longest, PinSpec().length_mm)
     repeats = order_length_mm / period_mm
-    master_pieces = _fit(motif, order, period=period_mm, pins=True)
-    master_hours = sum(print_estimate(p, order.printer).hours for p in master_pieces)
-    master_grams = sum(print_estimate(p, order.printer).material_g for p in master_pieces)
+    master = [print_estimate(p, order.printer) for p in master_pieces]
+    master_hours = sum(e.hours for e in master)
+    master_grams = sum(e.material_g for e in master)
     cavity = float(mould.info["cavity_mm3"])
     return {
         "order_length_mm": order_length_mm,
@@ -276,9 +263,11 @@ def fabricate(source: SourceSurface, order: Order) -> OrderResult:
     motif, period = _motif(source, order)
     summary["period_mm"] = period
     summary["motif_size_mm"] = [round(float(v), 3) for v in motif.extents]
+    master: list[Solid] | None = None  # the motif as printed with pins, when made anyway
     if product == "motif":
         pieces = _fit(motif, order, period=period, pins=pins)
         parts += [_part(p, "print", order) for p in pieces]
+        master = pieces if pins or len(pieces) == 1 else None
     elif product in ("run", "pieces"):
         whole = motif
         if order.length_mm is not None or product == "run":
@@ -304,7 +293,8 @@ def fabricate(source: SourceSurface, order: Order) -> OrderResult:
             summary["corner"] = {k: corner.info[k] for k in ("angle_deg", "leg_mm", "turn_deg")}
     elif product == "mould":
         negative = casting_mould(motif, wall_mm=order.wall_mm)
-        parts += [_part(p, "print", order) for p in _fit(motif, order, period=period, pins=True)]
+        master = _fit(motif, order, period=period, pins=True)
+        parts += [_part(p, "print", order) for p in master]
         parts.append(_part(negative, "cast", order))
         if order.mould_box:
             box = mould_box(motif, wall_mm=order.wall_mm, box_wall_mm=order.box_wall_mm)
@@ -312,12 +302,16 @@ def fabricate(source: SourceSurface, order: Order) -> OrderResult:
         summary["mould"] = {
             k: round(float(negative.info[k]), 1) for k in ("cavity_mm3", "silicone_mm3")
         }
-    if period is not None and product != "profile":
+    if period is not None:
         length = order.order_length_mm or order.length_mm or period
         mould = next((p.solid for p in parts if p.role == "cast"), None) or casting_mould(
             motif, wall_mm=order.wall_mm
         )
-        summary["workflows"] = compare_workflows(motif, period, length, order, mould=mould)
+        if master is None:
+            master = _fit(motif, order, period=period, pins=True)
+        summary["workflows"] = compare_workflows(
+            motif, period, length, order, mould=mould, master_pieces=master
+        )
     return OrderResult(parts, summary | _totals(parts))
 
 

@@ -30,7 +30,7 @@ from .solid import DEFAULT_BUILD_VOLUME_MM, Solid, Unprintable, from_manifold, t
 if TYPE_CHECKING:
     from manifold3d import CrossSection, Manifold
 
-__all__ = ["PinSpec", "Split", "split_to_fit"]
+__all__ = ["PinSpec", "Split", "max_run_length", "run_count", "split_to_fit"]
 
 _AXES = "xyz"
 _Cell = tuple[int, int, int]  # a grid cell (ix, iy, iz)
@@ -136,9 +136,7 @@ class Split:
 # --- planning the grid -------------------------------------------------------------------
 
 
-def _max_run_length(
-    cell_y: float, cell_z: float, build_volume: tuple[float, float, float]
-) -> float:
+def max_run_length(cell_y: float, cell_z: float, build_volume: tuple[float, float, float]) -> float:
     """The longest X length (mm) of a box with cross-section ``cell_y`` x ``cell_z`` that
     ``placement`` accepts; 0 if not even a sliver of it fits. Bisection: fitting is monotone
     in the length (a shorter box fits wherever a longer one does)."""
@@ -155,7 +153,7 @@ def _max_run_length(
     return max(lo - _FIT_EPS_MM, 0.0)
 
 
-def _run_count(length: float, max_len: float, reserve: float) -> int | None:
+def run_count(length: float, max_len: float, reserve: float) -> int | None:
     """Equal pieces along X for a run of ``length``: 1 if it fits whole, else the fewest n
     with ``length / n + reserve <= max_len`` (each piece but the last carries a pin); None if
     no piece worth printing fits."""
@@ -221,7 +219,7 @@ def _plan_grid(
     max_ny = min(max_pieces, max(1, math.ceil(length_y / _MIN_SLAB_MM)))
     max_nz = min(max_pieces, max(1, math.ceil(length_z / _MIN_SLAB_MM)))
     # no cell runs longer than a sliver of a cross-section does: a floor on the X count
-    nx_floor = _run_count(length_x, _max_run_length(0.0, 0.0, build_volume), reserve) or 1
+    nx_floor = run_count(length_x, max_run_length(0.0, 0.0, build_volume), reserve) or 1
     best_key: tuple[int, int, int, int] | None = None
     best: _Plan | None = None
     for ny in range(1, max_ny + 1):
@@ -232,12 +230,12 @@ def _plan_grid(
                 break
             if not _holds_slab(extents, ny, nz, reserve, build_volume):
                 continue  # one placement call rules the cell out before any bisection
-            max_len = _max_run_length(
+            max_len = max_run_length(
                 _cell_section(length_y, ny, reserve),
                 _cell_section(length_z, nz, reserve),
                 build_volume,
             )
-            nx = _run_count(length_x, max_len, reserve)
+            nx = run_count(length_x, max_len, reserve)
             if nx is None:
                 continue
             key = (nx * ny * nz, ny * nz, nz, ny)

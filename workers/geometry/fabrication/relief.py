@@ -154,12 +154,11 @@ def _close(
     """
     n = len(points)
     loop_len = len(loop)
-    runs = {}
-    for plane in (0, 1):
-        for start, end in _runs_on_plane(loop, plane_of == plane):
-            runs[start] = (end, plane)
+    runs = {  # loop position where a cut starts -> where it ends
+        start: end for plane in (0, 1) for start, end in _runs_on_plane(loop, plane_of == plane)
+    }
     inside_run = np.zeros(loop_len, dtype=bool)
-    for start, (end, _) in runs.items():
+    for start, end in runs.items():
         k = (start + 1) % loop_len
         while k != end:
             inside_run[k] = True
@@ -174,7 +173,7 @@ def _close(
 
     new_faces = []
     cut_edge = np.zeros(loop_len, dtype=bool)  # edge k -> k+1 lies in a cut
-    for start, (end, _) in runs.items():
+    for start, end in runs.items():
         k = start
         while k != end:
             cut_edge[k] = True

@@ -45,11 +45,10 @@ def _union_of_copies(motif: Solid, period_mm: float, first: int, count: int) -> 
     copies = []
     for k in range(first, first + count):
         # the end wall of copy k and the start wall of copy k + 1 must be the same plane to
-        # the last bit (k * P + P is not always (k + 1) * P in floats): a seam that is only
-        # nearly coplanar leaves the union overlapping slivers
+        # the last bit (k * P + P is not always (k + 1) * P in floats, 0 + k * P always is):
+        # a seam that is only nearly coplanar leaves the union overlapping slivers
         vertices = motif.vertices.copy()
         vertices[:, 0] = np.where(at_end, float(k + 1) * period_mm, x + float(k) * period_mm)
-        vertices[x == 0.0, 0] = float(k) * period_mm
         copies.append(to_manifold(Solid(vertices, motif.faces, motif.name)))
     return manifold3d.Manifold.batch_boolean(copies, manifold3d.OpType.Add)
 
