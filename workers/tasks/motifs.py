@@ -13,8 +13,6 @@ from service.rdf_sync import SCAN
 from service.scans.models import Scan, ScanStatus
 from workers.celery_app import app
 from workers.geometry.enhancement import enhance, enhancement_previews
-from workers.geometry.fabrication.export import stl_bytes
-from workers.geometry.fabrication.solid import Solid
 from workers.geometry.mesh_io import LoadedMesh, MeshFormatError, load_mesh
 from workers.geometry.mesh_write import encode_ply
 from workers.geometry.segmentation import SegmentationParams, motif_preview, segment_motif
@@ -54,6 +52,16 @@ def scan_units(scan: Scan) -> tuple[float, str]:
     if scan.units in MM_PER_UNIT:
         return MM_PER_UNIT[scan.units], f"the scan's units ({scan.units})"
     return 1.0, "assumed millimetres: the scan's units are unknown"
+
+
+def _stl(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """Binary STL in the scan's own units (``export.stl_bytes`` writes "units: mm" in its
+    header, which holds only for mm scans)."""
+    import trimesh
+
+    data = trimesh.Trimesh(vertices, faces, process=False).export(file_type="stl")
+    assert isinstance(data, bytes)  # binary STL
+    return data
 
 
 def _segmentation_params(options: dict[str, Any]) -> SegmentationParams:
@@ -119,8 +127,7 @@ def segment_scan(ctx: JobContext) -> JobOutcome:
         }
         ply = encode_ply(result.motif_vertices, result.motif_faces, units=scan.units)
         ctx.save_file("motif.ply", ply, "application/x-ply")
-        motif = Solid(result.motif_vertices, result.motif_faces, "motif")
-        ctx.save_file("motif.stl", stl_bytes(motif), "model/stl")
+        ctx.save_file("motif.stl", _stl(result.motif_vertices, result.motif_faces), "model/stl")
     ctx.save_file("preview.png", motif_preview(result, mesh.vertices, mesh.faces), "image/png")
     ctx.save_json("segmentation.json", summary)
     OutboxRepository(ctx.session).add(SCAN, scan.id)  # the motif joins the scan's graph
