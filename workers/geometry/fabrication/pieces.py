@@ -453,10 +453,10 @@ def _pin_cutters(
     pins, holes = [], []
     for u, v in points:
         pin = manifold3d.Manifold.cylinder(
-            overlap + spec.length_mm, spec.diameter_mm / 2.0, circular_segments=_PIN_SEGMENTS
+            overlap + spec.length_mm, spec.diameter_mm / 2.0, quality=_PIN_SEGMENTS
         )
         hole = manifold3d.Manifold.cylinder(
-            _HOLE_LEAD_MM + spec.hole_depth_mm, hole_radius, circular_segments=_PIN_SEGMENTS
+            _HOLE_LEAD_MM + spec.hole_depth_mm, hole_radius, quality=_PIN_SEGMENTS
         )
         pins.append(pin.translate([u, v, at - overlap]).transform(back))
         holes.append(hole.translate([u, v, at - _HOLE_LEAD_MM]).transform(back))

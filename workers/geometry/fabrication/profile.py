@@ -378,12 +378,14 @@ def profile_plate(
 
     import manifold3d
 
-    section = manifold3d.CrossSection([ring], fillrule=manifold3d.FillRule.Positive)
+    # manifold3d 4 always unions contours with the Positive fill rule (3.x took it as fillrule=)
+    section = manifold3d.CrossSection([ring])
     if section.is_empty():
         raise Unprintable("the plate's outline encloses no area")
-    solid = manifold3d.Manifold.extrude(section, float(thickness_mm))
-    if solid.status() != manifold3d.Error.NoError:  # not expected for a simple outline
-        raise Unprintable(f"the plate could not be built (kernel status {solid.status().name})")
+    try:
+        solid = manifold3d.Manifold.extrude(section, float(thickness_mm))
+    except manifold3d.ManifoldError as error:  # not expected for a simple outline
+        raise Unprintable(f"the plate could not be built (kernel status {error.code.name})") from None
     steps = np.diff(profile, axis=0)
     info = {
         "outline_yz_mm": ring.tolist(),

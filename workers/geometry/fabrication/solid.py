@@ -21,6 +21,7 @@ __all__ = [
     "Solid",
     "Unprintable",
     "from_manifold",
+    "shells",
     "signed_volume",
     "to_manifold",
 ]
@@ -69,15 +70,25 @@ def to_manifold(solid: Solid) -> Manifold:
     mesh is not a closed 2-manifold."""
     import manifold3d
 
-    mesh = manifold3d.Mesh64(  # fresh writable copies: the binding refuses read-only views
+    mesh = manifold3d.Mesh64(  # C-ordered float64 and uint64 copies, as the binding takes them
         vert_properties=np.array(solid.vertices, dtype=np.float64, order="C"),
         tri_verts=np.array(solid.faces, dtype=np.uint64, order="C"),
     )
-    manifold = manifold3d.Manifold(mesh)
-    status = manifold.status()
-    if status != manifold3d.Error.NoError:
-        raise ValueError(f"{solid.name} is not a closed manifold (kernel status {status.name})")
-    return manifold
+    try:  # manifold3d 4 raises where 3.x returned a manifold with an error status
+        manifold = manifold3d.Manifold(mesh)
+    except manifold3d.ManifoldError as error:
+        raise ValueError(
+            f"{solid.name} is not a closed manifold (kernel status {error.code.name})"
+        ) from None
+    return manifold.with_precision(KERNEL_RELATIVE_PRECISION)
+
+
+#: manifold3d 4 gives a Mesh64 the finest precision (1e-12 of its size), and its Booleans then
+#: keep faces the validator calls degenerate (a seam vertex 2e-8 mm off its plane leaves a cap
+#: of no area) where 3.x collapsed them. At about float epsilon, the precision the kernel gives
+#: its own cube() and extrude(), it merges them: 1e-5 mm on a 100 mm motif, as KERNEL_TIDY_MM.
+#: (1e-8 still left a cap of 9e-7 mm on a mould and an intersecting pair on a 270° corner.)
+KERNEL_RELATIVE_PRECISION = 1e-7
 
 
 #: Booleans and plane cuts can leave slivers of no area (collinear corners); collapsing edges
@@ -91,6 +102,31 @@ def from_manifold(manifold: Manifold, name: str, info: dict[str, Any] | None = N
     vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3].copy()
     faces = np.asarray(mesh.tri_verts, dtype=np.int64).copy()
     return Solid(vertices, faces, name, dict(info or {}))
+
+
+def shells(solid: Solid) -> list[Solid]:
+    """The closed surfaces of ``solid`` (faces connected through shared vertices), each its
+    own :class:`Solid` with only the vertices it uses. A sealed void is a shell of negative
+    volume; manifold3d 4's ``decompose`` keeps it inside its outer shell, so it takes this."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.asarray(solid.faces, dtype=np.int64)
+    n = len(solid.vertices)
+    rows = np.repeat(faces[:, 0], 2)
+    cols = faces[:, 1:].ravel()
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    result = []
+    for component in range(count):
+        picked = faces[label[faces[:, 0]] == component]
+        if not len(picked):
+            continue  # an unused vertex
+        used, local = np.unique(picked, return_inverse=True)
+        result.append(
+            Solid(solid.vertices[used], local.reshape(-1, 3), solid.name, dict(solid.info))
+        )
+    return result
 
 
 class Unprintable(ValueError):

@@ -15,7 +15,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from workers.geometry.fabrication.solid import Solid, Unprintable, from_manifold, to_manifold
+from workers.geometry.fabrication.solid import (
+    Solid,
+    Unprintable,
+    from_manifold,
+    shells,
+    to_manifold,
+)
 
 if TYPE_CHECKING:
     from manifold3d import Manifold
@@ -161,18 +167,8 @@ def corner_piece(
     c, s = math.cos(turn), math.sin(turn)
     rotation = np.array([[c, 0.0, -s, leg], [0.0, 1.0, 0.0, 0.0], [s, 0.0, c, 0.0]])
     second = second.transform(rotation).trim_by_plane(tuple(mitre), float(corner @ mitre))
-    joined = first + second
-    parts = joined.decompose()
-    if len(parts) > 1:  # slivers where the mitre grazes a hollow of the relief
-        import manifold3d
-
-        total = joined.volume()
-        kept = [part for part in parts if part.volume() > 1e-6 * total]
-        if len(kept) != 1:
-            raise Unprintable("the two legs of the corner do not join into one solid")
-        joined = manifold3d.Manifold.compose(kept)
-    return from_manifold(
-        joined,
+    joined = from_manifold(
+        first + second,
         name,
         {
             "angle_deg": angle_deg,
@@ -182,3 +178,13 @@ def corner_piece(
             "period_mm": period_mm,
         },
     )
+    parts = shells(joined)
+    if len(parts) == 1:
+        return joined
+    # slivers where the mitre grazes a hollow of the relief, and hollows the two legs seal
+    # between them (voids: negative volume); a printer fills a void anyway
+    total = sum(part.volume for part in parts if part.volume > 0)
+    kept = [part for part in parts if part.volume > 1e-6 * total]
+    if len(kept) != 1:
+        raise Unprintable("the two legs of the corner do not join into one solid")
+    return kept[0]
