@@ -484,7 +484,10 @@ def _as_cameras(
         and len(cameras_or_directions) > 0
         and isinstance(cameras_or_directions[0], Camera)
     ):
-        return list(cameras_or_directions)
+        cameras = [camera for camera in cameras_or_directions if isinstance(camera, Camera)]
+        if len(cameras) != len(cameras_or_directions):
+            raise TypeError("a list of cameras must hold only Camera objects")
+        return cameras
     directions = np.asarray(cameras_or_directions, dtype=np.float64).reshape(-1, 3)
     return viewpoint_cameras(vertices, directions, radius_factor=radius_factor, up=up)
 

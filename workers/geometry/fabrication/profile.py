@@ -385,7 +385,9 @@ def profile_plate(
     try:
         solid = manifold3d.Manifold.extrude(section, float(thickness_mm))
     except manifold3d.ManifoldError as error:  # not expected for a simple outline
-        raise Unprintable(f"the plate could not be built (kernel status {error.code.name})") from None
+        raise Unprintable(
+            f"the plate could not be built (kernel status {error.code.name})"
+        ) from None
     steps = np.diff(profile, axis=0)
     info = {
         "outline_yz_mm": ring.tolist(),
