@@ -185,6 +185,11 @@ class _TripleList(list[Triple]):
 
 
 def _part(owner: URIRef, fragment: str) -> URIRef:
+    """A node that belongs to ``owner``: its IRI with a fragment. An owner that is itself a
+    fragment (``jobs/{id}#derivation``) extends it (``#derivation-time-span``): an IRI has at
+    most one ``#`` (RFC 3987), and the store refuses a second."""
+    if "#" in owner:
+        return URIRef(f"{owner}-{fragment}")
     return URIRef(f"{owner}#{fragment}")
 
 
