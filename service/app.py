@@ -10,7 +10,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, PlainTextResponse
 from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -26,6 +26,7 @@ from service.jobs.routes import router as jobs_router
 from service.jobs.service import JobService
 from service.keys.routes import router as keys_router
 from service.motifs.routes import router as motifs_router
+from service.objects.repository import OutboxRepository
 from service.objects.routes import router as objects_router
 from service.rdf.store import StoreUnavailable, TripleStore
 from service.rdf_sync import GraphSync
@@ -55,7 +56,7 @@ class JobSweeper(threading.Thread):
 
     def sweep_once(self) -> int:
         state = self.app.state
-        state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS)
+        state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS, due_only=True)
         with state.session_factory() as session:
             due = JobService(session, None, state.settings).sweep()
             session.commit()
@@ -164,14 +165,39 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         store_ok = app.state.triple_store.ping()
         healthy = all(v == "ok" for v in checks.values())
         checks["triple_store"] = "ok" if store_ok else "unreachable"
-        overall = "ok" if healthy and store_ok else "degraded"
+        outbox = _outbox_counts(app)
+        # dead letters need a person (`heritage rdf status`), but the service still serves
+        overall = "ok" if healthy and store_ok and not outbox.get("dead") else "degraded"
         return JSONResponse(
-            {"status": overall, "checks": checks, "version": __version__},
+            {"status": overall, "checks": checks, "graph_outbox": outbox, "version": __version__},
             status_code=200 if healthy else 503,
         )
 
+    @app.get("/metrics", tags=["health"], response_class=PlainTextResponse)
+    def metrics() -> PlainTextResponse:
+        """Prometheus text exposition: graph changes waiting for the triple store."""
+        outbox = _outbox_counts(app)
+        lines = [
+            "# HELP heritage_graph_outbox_entries Graph changes not yet in the triple store.",
+            "# TYPE heritage_graph_outbox_entries gauge",
+            *(
+                f'heritage_graph_outbox_entries{{state="{state}"}} {count}'
+                for state, count in outbox.items()
+            ),
+        ]
+        return PlainTextResponse("\n".join(lines) + "\n", media_type="text/plain; version=0.0.4")
+
     _add_problem_schema(app)
     return app
+
+
+def _outbox_counts(app: FastAPI) -> dict[str, int]:
+    """Pending and dead graph changes; empty when the database cannot say."""
+    try:
+        with app.state.session_factory() as session:
+            return OutboxRepository(session).counts()
+    except Exception:  # the database check of /health reports the cause
+        return {}
 
 
 def _add_problem_schema(app: FastAPI) -> None:

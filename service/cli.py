@@ -9,8 +9,12 @@ import signal
 import subprocess
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from service.settings import get_settings
+
+if TYPE_CHECKING:
+    from service.rdf_sync import GraphSync
 
 log = logging.getLogger("heritage")
 
@@ -152,6 +156,7 @@ def _keys(args: argparse.Namespace) -> int:
 def _rdf(args: argparse.Namespace) -> int:
     from service.app import make_graph_sync
     from service.migrate import upgrade
+    from service.objects.repository import OutboxRepository
 
     settings = get_settings()
     if not settings.sparql_url:
@@ -163,10 +168,48 @@ def _rdf(args: argparse.Namespace) -> int:
         upgrade(settings.database_url)
     sync = make_graph_sync(settings)
     if args.rdf_command == "rebuild":
-        print(f"rebuilt {sync.rebuild()} graphs from the database")
-    else:
-        print(f"{sync.replay()} graph change(s) still pending")
+        report = sync.rebuild()
+        print(
+            f"rebuilt {report.written} graphs from the database; {len(report.refused)} refused "
+            f"by the store (their old content kept); {report.removed} stale graph(s) removed"
+        )
+        for iri, why in report.refused:
+            print(f"refused {iri}: {why}", file=sys.stderr)
+        return 1 if report.refused else 0
+    if args.rdf_command == "status":
+        return _rdf_status(sync)
+    if args.rdf_command == "retry":
+        with sync.sessions() as session:
+            revived = OutboxRepository(session).revive()
+            session.commit()
+        print(f"{revived} dead letter(s) made live again")
+    print(f"{sync.replay()} graph change(s) still pending")
     return 0
+
+
+def _rdf_status(sync: GraphSync) -> int:
+    """Every outbox entry not yet in the store: live ones with their next attempt, dead ones
+    with the store's last answer. Exit 1 when there are dead letters."""
+    from service.objects.repository import OutboxRepository
+
+    with sync.sessions() as session:
+        outbox = OutboxRepository(session)
+        counts = outbox.counts()
+        print(f"{counts['pending']} pending, {counts['dead']} dead")
+        for entry in outbox.pending(limit=1000):
+            due = "now"
+            if entry.next_attempt_at is not None:
+                due = entry.next_attempt_at.isoformat(timespec="seconds")
+            print(
+                f"pending  {entry.subject_kind:<10} {entry.subject_id}  attempts {entry.attempts}"
+                f"  next {due}  {entry.last_error or ''}".rstrip()
+            )
+        for entry in outbox.dead(limit=1000):
+            print(
+                f"dead     {entry.subject_kind:<10} {entry.subject_id}  attempts {entry.attempts}"
+                f"  {entry.last_error or ''}".rstrip()
+            )
+    return 1 if counts["dead"] else 0
 
 
 def _import(args: argparse.Namespace) -> int:
@@ -292,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     rdf_sub = rdf.add_subparsers(dest="rdf_command", required=True)
     rdf_sub.add_parser("rebuild", help="regenerate every graph from the database")
     rdf_sub.add_parser("replay", help="push graph changes the store has not taken yet")
+    rdf_sub.add_parser("status", help="list graph changes pending or dead (exit 1 if any dead)")
+    rdf_sub.add_parser("retry", help="make dead graph changes live again and replay them")
     rdf.set_defaults(handler=_rdf)
 
     blobs = sub.add_parser("blobs", help="the blob store")

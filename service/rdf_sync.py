@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from datetime import timedelta
 
 from rdflib import Graph
@@ -42,6 +43,21 @@ from service.scans.models import Scan
 
 log = logging.getLogger(__name__)
 OBJECT, SCAN, ASSIGNMENT = "object", "scan", "assignment"
+
+#: A push the store could not take (down, slow, 5xx) is retried after 15 s, 30 s, 1 min, ...
+#: capped at an hour; after RETRY_LIMIT failures (about 6 h in all) it is a dead letter.
+#: A graph the store refuses (4xx) is dead at once: the same graph would be refused again.
+RETRY_BASE_SECONDS = 15.0
+RETRY_CAP_SECONDS = 3600.0
+RETRY_LIMIT = 12
+
+
+def retry_delay(attempts: int) -> timedelta:
+    """How long after its ``attempts``-th failure an entry waits before the next push."""
+    seconds = RETRY_BASE_SECONDS * 2.0 ** max(attempts - 1, 0)
+    return timedelta(seconds=min(seconds, RETRY_CAP_SECONDS))
+
+
 VOCABULARY_GRAPH = str(HER["graphs/vocabulary"])
 
 
@@ -150,14 +166,22 @@ class GraphSync:
             session.commit()
         return True
 
-    def replay(self, limit: int = 500, *, older_than_seconds: float = 0.0) -> int:
+    def replay(
+        self, limit: int = 500, *, older_than_seconds: float = 0.0, due_only: bool = False
+    ) -> int:
         """Push what earlier pushes could not; returns how many entries are still pending.
 
-        The sweeper leaves young entries alone: their own request or import is pushing them.
+        The sweeper leaves young entries alone (their own request or import is pushing them)
+        and, with ``due_only``, entries still in their backoff. Asked directly (`heritage rdf
+        replay`, once the store is back) it pushes every live entry at once. Dead letters
+        wait for `heritage rdf retry` or a new change of their subject.
         """
         with self.sessions() as session:
-            cutoff = utcnow() - timedelta(seconds=older_than_seconds)
-            ids = [e.id for e in OutboxRepository(session).pending(limit, created_before=cutoff)]
+            now = utcnow()
+            cutoff = now - timedelta(seconds=older_than_seconds)
+            due = now if due_only else None
+            entries = OutboxRepository(session).pending(limit, created_before=cutoff, due_at=due)
+            ids = [e.id for e in entries]
         self.push(ids)
         with self.sessions() as session:
             return OutboxRepository(session).count()
@@ -189,31 +213,89 @@ class GraphSync:
                     self.store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
             except (StoreUnavailable, StoreRejected) as exc:
                 entry.last_error = f"{type(exc).__name__}: {exc}"[:1000]
+                now = utcnow()
+                if isinstance(exc, StoreRejected) or entry.attempts >= RETRY_LIMIT:
+                    entry.dead_at = now
+                    log.error(
+                        "graph %s not written (%s) after %d attempt(s): a dead letter; "
+                        "`heritage rdf status` lists it",
+                        iri,
+                        exc,
+                        entry.attempts,
+                    )
+                else:
+                    entry.next_attempt_at = now + retry_delay(entry.attempts)
+                    log.warning(
+                        "graph %s not written (%s); retried after %s",
+                        iri,
+                        exc,
+                        entry.next_attempt_at.isoformat(timespec="seconds"),
+                    )
                 session.commit()
-                log.warning("graph %s not written (%s); it will be replayed", iri, exc)
                 return False
             OutboxRepository(session).done(kind, subject_id, entry_id)
             session.commit()
             return True
 
-    def rebuild(self) -> int:
-        """Drop every graph and write each one again from the database; returns the count."""
+    def rebuild(self) -> RebuildReport:
+        """Write every graph again from the database, one graph at a time, then remove the
+        graphs of subjects the database no longer has.
+
+        Nothing is dropped first: each graph is replaced whole (a Graph Store PUT), so a graph
+        the store refuses keeps its old content, and a store that goes down mid-way leaves
+        every graph either old or new (``StoreUnavailable`` then propagates). The outbox
+        entries the rebuild covered are cleared, except a refused subject's, which becomes a
+        dead letter naming the store's reason.
+        """
         with self.sessions() as session:
             # Entries written after this point describe changes this rebuild may not see.
             last_entry = session.scalar(select(func.max(GraphOutbox.id))) or 0
-        self.store.update("DROP SILENT ALL")
+        report = RebuildReport()
         self.publish_vocabulary()
+        expected = {VOCABULARY_GRAPH}
+        refused_subjects: dict[tuple[str, str], str] = {}
         with self.sessions() as session:
             subjects = [(OBJECT, i) for i in session.scalars(select(HeritageObject.id))]
             subjects += [(SCAN, i) for i in session.scalars(select(Scan.id))]
             subjects += [(ASSIGNMENT, i) for i in session.scalars(select(AttributeAssignment.id))]
             for kind, subject_id in subjects:
                 graph = build_graph(session, self.base, kind, subject_id)
-                if graph is not None:
-                    self.store.put_graph(
-                        graph_iri(self.base, kind, subject_id),
-                        graph.serialize(format="nt", encoding="utf-8"),
-                    )
+                if graph is None:
+                    continue
+                iri = graph_iri(self.base, kind, subject_id)
+                expected.add(iri)
+                try:
+                    self.store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
+                except StoreRejected as exc:
+                    report.refused.append((iri, exc.message))
+                    refused_subjects[(kind, subject_id)] = f"StoreRejected: {exc}"[:1000]
+                    continue
+                report.written += 1
+        stale = [iri for iri in self._stored_graphs() if iri not in expected]
+        for iri in stale:
+            self.store.delete_graph(iri)
+        report.removed = len(stale)
+        with self.sessions() as session:
             session.execute(delete(GraphOutbox).where(GraphOutbox.id <= last_entry))
+            now = utcnow()
+            for (kind, subject_id), error in refused_subjects.items():
+                entry = OutboxRepository(session).add(kind, subject_id)
+                entry.attempts, entry.last_error, entry.dead_at = 1, error, now
             session.commit()
-        return len(subjects)
+        return report
+
+    def _stored_graphs(self) -> list[str]:
+        """The named graphs in the store under the service's base IRI."""
+        rows = self.store.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
+        graphs = [row["g"]["value"] for row in rows if row.get("g", {}).get("type") == "uri"]
+        return [iri for iri in graphs if iri.startswith(self.base)]
+
+
+@dataclass
+class RebuildReport:
+    """What ``heritage rdf rebuild`` did: graphs written, refused (with the store's reason),
+    and stale graphs removed."""
+
+    written: int = 0
+    refused: list[tuple[str, str]] = field(default_factory=list)
+    removed: int = 0

@@ -58,3 +58,8 @@ class GraphOutbox(Base):
     attempts: Mapped[int] = mapped_column(default=0)
     last_error: Mapped[str | None]
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    # after a failed push: not replayed before this (bounded exponential backoff)
+    next_attempt_at: Mapped[datetime | None]
+    # set when the store refused the graph or the retries ran out: not replayed again until a
+    # new change of the subject, `heritage rdf retry` or `heritage rdf rebuild`
+    dead_at: Mapped[datetime | None] = mapped_column(index=True)
