@@ -102,7 +102,9 @@ def test_retries_back_off_and_end_as_a_dead_letter(client, auth, session_factory
     assert client.get("/health").json()["graph_outbox"] == {"pending": 0, "dead": 0}
 
 
-def test_a_refused_graph_is_dead_at_once_and_a_new_change_clears_it(client, auth, session_factory) -> None:  # type: ignore[no-untyped-def]
+def test_a_refused_graph_is_dead_at_once_and_a_new_change_clears_it(
+    client, auth, session_factory
+) -> None:  # type: ignore[no-untyped-def]
     buck = create(client, auth, buck_record())
     sync = client.app.state.graph_sync
     live = sync.store
@@ -126,13 +128,15 @@ def test_a_refused_graph_is_dead_at_once_and_a_new_change_clears_it(client, auth
     assert _entries(session_factory) == []
 
 
-def test_rebuild_keeps_a_refused_graph_and_removes_stale_ones(client, auth, session_factory) -> None:  # type: ignore[no-untyped-def]
+def test_rebuild_keeps_a_refused_graph_and_removes_stale_ones(
+    client, auth, session_factory
+) -> None:  # type: ignore[no-untyped-def]
     kept = create(client, auth, buck_record("GJS-B-001"))
     refused = create(client, auth, buck_record("GJS-B-002"))
     sync = client.app.state.graph_sync
     live = sync.store
     stale_iri = f"{client.app.state.settings.base_iri}objects/deleted-long-ago"
-    live.put_graph(stale_iri, f"<{stale_iri}> <{CRM['P3_has_note']}> \"gone\" .\n".encode())
+    live.put_graph(stale_iri, f'<{stale_iri}> <{CRM["P3_has_note"]}> "gone" .\n'.encode())
     before = stored_graph(client, refused["iri"])
     assert before is not None
     sync.store = RefusingStore(live, refused["iri"])
