@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 from service.settings import get_settings
 
 if TYPE_CHECKING:
+    from fastapi import FastAPI
+
     from service.rdf_sync import GraphSync
 
 log = logging.getLogger("heritage")
@@ -24,7 +26,7 @@ def _serve(args: argparse.Namespace) -> int:
 
     from service.app import create_app
     from service.migrate import upgrade
-    from service.rdf.oxigraph import OxigraphProcess
+    from service.rdf.oxigraph import OxigraphProcess, StoreSupervisor
 
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -42,9 +44,13 @@ def _serve(args: argparse.Namespace) -> int:
         settings = settings.model_copy(update={"sparql_url": triple_store.url})
         os.environ["HERITAGE_SPARQL_URL"] = triple_store.url  # inherited by the worker child
     worker = _start_embedded_worker(args) if settings.embedded_worker else None
+    app = create_app(settings)
+    supervisor = None
+    if triple_store is not None:
+        supervisor = StoreSupervisor(triple_store, on_restart=lambda: _store_back(app)).start()
     try:
         uvicorn.run(
-            create_app(settings),
+            app,
             host=args.host,
             port=args.port,
             log_level=args.log_level.lower(),
@@ -53,9 +59,21 @@ def _serve(args: argparse.Namespace) -> int:
     finally:
         if worker is not None:
             _stop(worker)
+        if supervisor is not None:
+            supervisor.stop()
         if triple_store is not None:
             triple_store.stop()
     return 0
+
+
+def _store_back(app: FastAPI) -> None:
+    """The embedded store restarted: put back the vocabulary (should the store be new) and
+    push the graph changes written while it was down, without waiting for their backoff."""
+    sync = getattr(app.state, "graph_sync", None)
+    if sync is not None:
+        sync.publish_vocabulary()
+        pending = sync.replay()
+        log.warning("graph changes replayed after the store restart; %d still pending", pending)
 
 
 def _start_embedded_worker(args: argparse.Namespace) -> subprocess.Popen[bytes]:

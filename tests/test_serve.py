@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 from pathlib import Path
 
 import httpx
@@ -77,3 +79,51 @@ def test_queued_jobs_survive_a_restart(tmp_path: Path) -> None:
     finally:
         second.stop()
     assert second.process.returncode is not None
+
+
+def _store_pid(data: Path) -> int:
+    """The embedded Oxigraph child of a `heritage serve` on ``data``."""
+    location = str(data / "oxigraph")
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                argv = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"serve" in argv and location.encode() in argv:
+                return int(entry.name)
+    raise LookupError(f"no oxigraph serving {location}")
+
+
+@pytest.mark.slow
+def test_the_embedded_store_comes_back_and_takes_what_was_written_meanwhile(
+    tmp_path: Path,
+) -> None:
+    from tests.service.test_objects import buck_record
+
+    data = tmp_path / "data"
+    serve = Serve(data, tmp_path / "serve.log", HERITAGE_EMBEDDED_WORKER="false")
+    try:
+        curator = serve.key("curator")
+        first = _store_pid(data)
+        os.kill(first, signal.SIGKILL)
+        created = httpx.post(
+            f"{serve.url}/objects", headers=curator, json=buck_record(), timeout=30
+        )
+        assert created.status_code == 201, created.text
+        iri = created.json()["iri"]
+
+        def in_store() -> bool:
+            answer = httpx.post(
+                f"{serve.url}/sparql",
+                data={"query": f"ASK {{ GRAPH <{iri}> {{ ?s ?p ?o }} }}"},
+                headers={"Accept": "application/sparql-results+json"},
+                timeout=5,
+            )
+            return answer.status_code == 200 and answer.json()["boolean"] is True
+
+        wait_for(in_store, timeout=30, what="the object's graph after the store's restart")
+        assert _store_pid(data) != first
+        assert "the triple store exited" in serve.log_path.read_text()
+    finally:
+        serve.stop()

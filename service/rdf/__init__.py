@@ -1,7 +1,12 @@
 """The triple store: a SPARQL 1.1 Protocol + Graph Store Protocol client, and the embedded
 Oxigraph server."""
 
-from service.rdf.oxigraph import OxigraphProcess, OxigraphStartError, find_oxigraph_binary
+from service.rdf.oxigraph import (
+    OxigraphProcess,
+    OxigraphStartError,
+    StoreSupervisor,
+    find_oxigraph_binary,
+)
 from service.rdf.store import (
     AsyncTripleStore,
     StoreEndpoints,
@@ -20,6 +25,7 @@ __all__ = [
     "StoreError",
     "StoreRejected",
     "StoreTimeout",
+    "StoreSupervisor",
     "StoreUnavailable",
     "TripleStore",
     "find_oxigraph_binary",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import logging
 import math
 import os
 import shutil
@@ -13,6 +14,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +22,8 @@ from types import TracebackType
 from typing import IO, Self
 
 import httpx
+
+log = logging.getLogger(__name__)
 
 BINARY_NAME = "oxigraph"
 PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
@@ -190,6 +194,16 @@ class OxigraphProcess:
                     raise
         raise AssertionError("unreachable")
 
+    def restart(self, grace_seconds: float = 10.0) -> Self:
+        """Stop the server if it still runs, then start it again on the same port: the
+        service and its workers keep the URL they were given."""
+        self._terminate(grace_seconds)
+        self.requested_port = self.port
+        if self._log is not None:  # the log file stays: it tells what happened before
+            self._log.close()
+            self._log = None
+        return self.start()
+
     def stop(self, grace_seconds: float = 10.0) -> int | None:
         """SIGTERM, then SIGKILL after ``grace_seconds``; returns the exit status."""
         status = self._terminate(grace_seconds)
@@ -302,3 +316,67 @@ class OxigraphProcess:
                 process.wait()
         self.process = None
         return process.returncode
+
+
+class StoreSupervisor:
+    """Watches an :class:`OxigraphProcess` from a thread and restarts it when it dies.
+
+    After each restart ``on_restart`` runs (the service replays the graph changes written
+    while the store was down). A store that will not start again is retried after 1, 2,
+    4 ... seconds, at most ``max_backoff_seconds`` apart.
+    """
+
+    def __init__(
+        self,
+        process: OxigraphProcess,
+        *,
+        on_restart: Callable[[], object] | None = None,
+        check_seconds: float = 1.0,
+        max_backoff_seconds: float = 60.0,
+    ) -> None:
+        self.process = process
+        self.on_restart = on_restart
+        self.check_seconds = check_seconds
+        self.max_backoff_seconds = max_backoff_seconds
+        self.restarts = 0
+        self._stopped = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="store-supervisor", daemon=True)
+
+    def start(self) -> Self:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop watching (call before stopping the process, or it is restarted)."""
+        self._stopped.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=30)
+
+    def _watch(self) -> None:
+        delay, failures = self.check_seconds, 0
+        while not self._stopped.wait(delay):
+            child = self.process.process
+            if child is not None and child.poll() is None:
+                delay, failures = self.check_seconds, 0
+                continue
+            status = child.returncode if child is not None else None
+            log.error("the triple store exited (status %s); restarting it", status)
+            try:
+                self.process.restart()
+            except (OxigraphStartError, OSError) as exc:
+                failures += 1
+                delay = min(2.0 ** (failures - 1), self.max_backoff_seconds)
+                log.error(
+                    "the triple store did not start again (%s); next try in %.0f s", exc, delay
+                )
+                continue
+            self.restarts += 1
+            delay, failures = self.check_seconds, 0
+            log.warning(
+                "the triple store is back at %s (restart %d)", self.process.url, self.restarts
+            )
+            if self.on_restart is not None:
+                try:
+                    self.on_restart()
+                except Exception:  # the sweeper replays later anyway
+                    log.exception("replaying graph changes after the restart failed")
