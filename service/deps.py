@@ -46,7 +46,8 @@ DispatcherDep = Annotated[JobDispatcher, Depends(_dispatcher)]
 SessionDep = Annotated[Session, Depends(_session)]
 
 
-def _current_key(request: Request, session: SessionDep) -> ApiKey | None:
+def current_key(request: Request, session: SessionDep) -> ApiKey | None:
+    """The caller's key, ``None`` without an Authorization header; 401 for a bad one."""
     header = request.headers.get("authorization")
     if header is None:
         return None
@@ -56,7 +57,7 @@ def _current_key(request: Request, session: SessionDep) -> ApiKey | None:
     return KeyService(session).authenticate(secret.strip())
 
 
-OptionalKey = Annotated[ApiKey | None, Depends(_current_key)]
+OptionalKey = Annotated[ApiKey | None, Depends(current_key)]
 
 
 def require(*permissions: Permission) -> Callable[[ApiKey | None], ApiKey]:

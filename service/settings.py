@@ -53,6 +53,12 @@ class Settings(BaseSettings):
     sparql_timeout_seconds: float = Field(default=10.0, gt=0)
     sparql_max_rows: int = Field(default=10_000, ge=0, description="0: no limit")
     sparql_max_result_bytes: int = Field(default=64 * 1024**2, ge=1024)
+    sparql_anonymous_per_client: int = Field(
+        default=2, ge=1, description="queries at once from one address without an API key"
+    )
+    sparql_anonymous_total: int = Field(
+        default=4, ge=1, description="queries at once from all clients without an API key"
+    )
 
     analysis_on_ingest: bool = Field(
         default=True,

@@ -39,16 +39,18 @@ from __future__ import annotations
 import asyncio
 import logging
 import re
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Annotated, Any
 from urllib.parse import parse_qsl
 
 import httpx
 from fastapi import APIRouter, Depends, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response, StreamingResponse
 from starlette.types import Send
 
+from service.deps import current_key
 from service.errors import (
     AppError,
     PayloadTooLarge,
@@ -64,6 +66,8 @@ from service.rdf.store import (
     StoreUnavailable,
     TripleStore,
 )
+from service.sparql.gate import QueryGate, Slot, TooManyQueries
+from service.sparql.lexer import reaches_out
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["sparql"])
@@ -139,6 +143,10 @@ class QueryTimeout(AppError):
     status, type_slug, title = 504, "query-timeout", "The query took too long"
 
 
+class FederatedQueryRefused(AppError):
+    status, type_slug, title = 400, "federated-query", "This endpoint does not query other servers"
+
+
 class ResultStreamAborted(Exception):
     """Raised inside a streamed answer that must not look complete."""
 
@@ -151,7 +159,17 @@ class DroppableStreamingResponse(StreamingResponse):
     handler, which logs a traceback and can no longer answer anyway.
     """
 
+    #: Called once the answer is over, however it ended (the query's gate slot).
+    on_close: Callable[[], None] | None = None
+
     async def stream_response(self, send: Send) -> None:
+        try:
+            await self._stream(send)
+        finally:
+            if self.on_close is not None:
+                self.on_close()
+
+    async def _stream(self, send: Send) -> None:
         await send(
             {"type": "http.response.start", "status": self.status_code, "headers": self.raw_headers}
         )
@@ -208,6 +226,8 @@ SPARQL_ERRORS = (
     UnsupportedMediaType,
     ServiceUnavailable,
     QueryTimeout,
+    FederatedQueryRefused,
+    TooManyQueries,
 )
 
 
@@ -753,6 +773,13 @@ async def _answer(
     form = query_form(sparql.text)
     if form in UPDATE_KEYWORDS:
         raise _refused_update()
+    reaching = reaches_out(sparql.text)
+    if reaching is not None:
+        raise FederatedQueryRefused(
+            f"{reaching} is not accepted here: this endpoint answers from the collection's own "
+            "store and never sends requests to other servers (SPARQL 1.1 Federated Query)",
+            keyword=reaching,
+        )
     result_set = form not in GRAPH_FORMS
     offers = RESULT_SET_TYPES if result_set else GRAPH_TYPES
     media_type = negotiate(
@@ -763,12 +790,46 @@ async def _answer(
             f"a {form or 'SPARQL'} answer can be sent as {', '.join(offers)}",
             acceptable=list(offers),
         )
-    deadline = asyncio.get_running_loop().time() + limits.timeout_seconds
-    answer = await _open_answer(store, sparql, media_type, limits, deadline)
-    headers = {"Vary": "Accept"}
-    if result_set and limits.max_rows > 0:
-        return await _limited_result_set(answer, media_type, headers, limits, deadline)
-    return await _streamed(answer, media_type, headers, limits, deadline)
+    slot = await _admit(request)
+    try:
+        deadline = asyncio.get_running_loop().time() + limits.timeout_seconds
+        answer = await _open_answer(store, sparql, media_type, limits, deadline)
+        headers = {"Vary": "Accept"}
+        if result_set and limits.max_rows > 0:
+            response = await _limited_result_set(answer, media_type, headers, limits, deadline)
+        else:
+            response = await _streamed(answer, media_type, headers, limits, deadline)
+    except BaseException:
+        slot.release()
+        raise
+    if isinstance(response, DroppableStreamingResponse):
+        response.on_close = slot.release  # the store works until the stream ends
+    else:
+        slot.release()  # the whole answer is in hand: sending it costs the store nothing
+    return response
+
+
+async def _admit(request: Request) -> Slot:
+    """A gate slot for this request: anonymous callers are capped by address (429 past it);
+    a valid API key is always admitted, an invalid one is a 401."""
+    gate = getattr(request.app.state, "sparql_gate", None)
+    if gate is None:
+        settings = getattr(request.app.state, "settings", None)
+        gate = request.app.state.sparql_gate = QueryGate(
+            per_client=int(getattr(settings, "sparql_anonymous_per_client", 2)),
+            total=int(getattr(settings, "sparql_anonymous_total", 4)),
+        )
+    if request.headers.get("authorization") is not None and hasattr(
+        request.app.state, "session_factory"
+    ):
+        await run_in_threadpool(_authenticate, request)
+        return gate.enter(None)
+    return gate.enter(request.client.host if request.client else "unknown")
+
+
+def _authenticate(request: Request) -> None:
+    with request.app.state.session_factory() as session:
+        current_key(request, session)
 
 
 # -- routes -----------------------------------------------------------------------------------
