@@ -48,6 +48,7 @@ def _serve(args: argparse.Namespace) -> int:
     supervisor = None
     if triple_store is not None:
         supervisor = StoreSupervisor(triple_store, on_restart=lambda: _store_back(app)).start()
+        app.state.runaway_query_handler = supervisor.recycle
     try:
         uvicorn.run(
             app,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 from pathlib import Path
 
 import httpx
@@ -125,5 +126,50 @@ def test_the_embedded_store_comes_back_and_takes_what_was_written_meanwhile(
         wait_for(in_store, timeout=30, what="the object's graph after the store's restart")
         assert _store_pid(data) != first
         assert "the triple store exited" in serve.log_path.read_text()
+    finally:
+        serve.stop()
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.slow
+def test_a_query_past_its_deadline_stops_inside_the_store(tmp_path: Path) -> None:
+    """Oxigraph runs a large VALUES join on for minutes after the client has gone (measured:
+    a second of CPU per second); past the deadline the service recycles the store, so within
+    2 s of the 504 the store is idle and answers a normal query at once."""
+    from tests.rdf.test_sparql_endpoint import UNCANCELLABLE
+
+    data = tmp_path / "data"
+    serve = Serve(
+        data,
+        tmp_path / "serve.log",
+        HERITAGE_EMBEDDED_WORKER="false",
+        HERITAGE_SPARQL_TIMEOUT_SECONDS="2",
+    )
+    try:
+        busy = _store_pid(data)
+        answer = httpx.get(f"{serve.url}/sparql", params={"query": UNCANCELLABLE}, timeout=30)
+        answered = time.monotonic()
+        assert answer.status_code == 504, answer.text
+        assert answer.json()["type"].endswith("/query-timeout")
+
+        def idle_store() -> bool:
+            try:
+                pid = _store_pid(data)
+                before = _cpu_seconds(pid)
+                time.sleep(0.3)
+                return pid != busy and _cpu_seconds(pid) - before < 0.05
+            except (LookupError, FileNotFoundError):
+                return False
+
+        wait_for(idle_store, timeout=10, what="an idle store after the 504")
+        assert time.monotonic() - answered < 2.0
+        started = time.monotonic()
+        normal = httpx.get(f"{serve.url}/sparql", params={"query": "ASK { ?s ?p ?o }"}, timeout=10)
+        assert normal.status_code == 200
+        assert time.monotonic() - started < 0.1
     finally:
         serve.stop()

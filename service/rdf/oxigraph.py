@@ -340,6 +340,7 @@ class StoreSupervisor:
         self.max_backoff_seconds = max_backoff_seconds
         self.restarts = 0
         self._stopped = threading.Event()
+        self._wake = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="store-supervisor", daemon=True)
 
     def start(self) -> Self:
@@ -349,12 +350,28 @@ class StoreSupervisor:
     def stop(self) -> None:
         """Stop watching (call before stopping the process, or it is restarted)."""
         self._stopped.set()
+        self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout=30)
 
+    def recycle(self, reason: str) -> None:
+        """Kill the server now and let the watcher start it again: the only way to stop a
+        query Oxigraph does not cancel itself (a sort, a large VALUES join). RocksDB's
+        write-ahead log keeps every acknowledged write; requests in flight fail and are
+        retried (the outbox replays writes after the restart)."""
+        child = self.process.process
+        if child is not None and child.poll() is None:
+            log.warning("recycling the triple store: %s", reason)
+            child.kill()
+        self._wake.set()
+
     def _watch(self) -> None:
         delay, failures = self.check_seconds, 0
-        while not self._stopped.wait(delay):
+        while True:
+            self._wake.wait(delay)
+            self._wake.clear()
+            if self._stopped.is_set():
+                return
             child = self.process.process
             if child is not None and child.poll() is None:
                 delay, failures = self.check_seconds, 0

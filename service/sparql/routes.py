@@ -193,12 +193,15 @@ def _unavailable(detail: str) -> ServiceUnavailable:
     return error
 
 
-def _timed_out(limits: QueryLimits) -> QueryTimeout:
-    return QueryTimeout(
+def _timed_out(limits: QueryLimits, *, store_still_working: bool = False) -> QueryTimeout:
+    error = QueryTimeout(
         f"the query did not finish within {limits.timeout_seconds:g} s; "
         "make it more selective or ask for fewer results",
         timeout_seconds=limits.timeout_seconds,
     )
+    # our deadline passed before the store answered or cancelled: it may still be evaluating
+    error.store_still_working = store_still_working  # type: ignore[attr-defined]
+    return error
 
 
 def _refused_update() -> ReadOnlyEndpoint:
@@ -626,7 +629,7 @@ async def _open_answer(
                 timeout_seconds=limits.timeout_seconds + CLIENT_TIMEOUT_SLACK_SECONDS,
             )
     except (TimeoutError, StoreTimeout) as exc:
-        raise _timed_out(limits) from exc
+        raise _timed_out(limits, store_still_working=True) from exc
     except StoreRejected as exc:
         raise _rejected(exc) from exc
     except StoreUnavailable as exc:
@@ -669,7 +672,7 @@ async def _limited_result_set(
             else:
                 cut = _cut_point(scanner, body, limits)
     except TimeoutError as exc:
-        raise _timed_out(limits) from exc
+        raise _timed_out(limits, store_still_working=True) from exc
     except httpx.TransportError as exc:
         log.warning("the triple store broke off an answer: %r", exc)
         raise _unavailable("the triple store failed while answering; retry shortly") from exc
@@ -707,7 +710,7 @@ async def _streamed(
             head += chunk
     except TimeoutError as exc:
         await answer.aclose()
-        raise _timed_out(limits) from exc
+        raise _timed_out(limits, store_still_working=True) from exc
     except httpx.TransportError as exc:
         await answer.aclose()
         log.warning("the triple store broke off an answer: %r", exc)
@@ -799,6 +802,11 @@ async def _answer(
             response = await _limited_result_set(answer, media_type, headers, limits, deadline)
         else:
             response = await _streamed(answer, media_type, headers, limits, deadline)
+    except QueryTimeout as exc:
+        slot.release()
+        if getattr(exc, "store_still_working", False):
+            _stop_runaway(request)
+        raise
     except BaseException:
         slot.release()
         raise
@@ -807,6 +815,15 @@ async def _answer(
     else:
         slot.release()  # the whole answer is in hand: sending it costs the store nothing
     return response
+
+
+def _stop_runaway(request: Request) -> None:
+    """The store may still be evaluating a query we gave up on, and Oxigraph does not cancel
+    every kind (sorts, VALUES joins run on for minutes): `heritage serve` sets a handler
+    that recycles the embedded store. An external store is left to its own timeout."""
+    handler = getattr(request.app.state, "runaway_query_handler", None)
+    if handler is not None:
+        handler("a query ran past its deadline")
 
 
 async def _admit(request: Request) -> Slot:

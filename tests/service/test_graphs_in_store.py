@@ -99,7 +99,8 @@ def test_every_kind_of_graph_is_in_the_store_whole(client, auth, session_factory
     assert any(k.endswith("D3_Formal_Derivation") for k in kinds)
     assert any(k.endswith("E52_Time-Span") for k in kinds)
     assert any(k.endswith("D14_Software") for k in kinds)
-    assert sum("/files/" in iri for iri in _iris(scan_graph)) == 2
+    files = {iri.rsplit("/files/", 1)[1] for iri in _iris(scan_graph) if "/files/" in iri}
+    assert {"saliency.png", "best%20view.ply"} <= files  # (and the ingest report, if it ran)
 
     for graph_iri, graph in graphs.items():
         bad = sorted(iri for iri in _iris(graph) if not _IRI.match(iri))
