@@ -38,7 +38,10 @@ services:
   triplestore:
     # Oxigraph server, from the same image (the oxigraph package ships the binary). A union
     # default graph lets researchers query the whole collection without GRAPH clauses.
+    # Oxigraph takes writes from anyone who reaches it: it is on the internal `store`
+    # network only, which nothing but the API joins, and no port is published.
     build: .
+    networks: [store]
     command: ["oxigraph", "serve", "--location", "/store", "--bind", "0.0.0.0:7878",
               "--union-default-graph", "--timeout-s", "10"]
     volumes: [triples:/store]
@@ -60,6 +63,7 @@ services:
     build: .
     command: ["heritage", "serve", "--host", "0.0.0.0", "--port", "8000"]
     environment: *heritage-env
+    networks: [default, store]
     ports: ["8000:8000"]
     volumes: [blobs:/data]
     depends_on:
@@ -87,6 +91,10 @@ services:
       interval: 30s
       timeout: 10s
       retries: 3
+
+networks:
+  store:
+    internal: true  # no route out, and only its members can reach the triple store
 
 volumes:
   triples:

@@ -33,6 +33,17 @@ def test_compose_runs_api_workers_database_and_broker_with_healthchecks() -> Non
     assert services["worker"]["deploy"]["replicas"]
 
 
+def test_only_the_api_reaches_the_triple_store_in_compose() -> None:
+    compose = _compose()
+    services = compose["services"]
+    store = services["triplestore"]
+    assert "ports" not in store  # nothing published to the host's network
+    assert store["networks"] == ["store"]
+    assert compose["networks"]["store"]["internal"] is True
+    members = {name for name, service in services.items() if "store" in service.get("networks", [])}
+    assert members == {"triplestore", "api"}
+
+
 def test_compose_commands_are_heritage_commands() -> None:
     parser = build_parser()
     for service in _compose()["services"].values():
