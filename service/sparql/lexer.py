@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["keywords", "reaches_out"]
+__all__ = ["keywords", "nesting_depth", "reaches_out", "unescape_codepoints"]
 
 # Alternatives in the order they must be tried at one position; only the last group (a bare
 # word) is a keyword candidate.
@@ -58,6 +58,23 @@ def keywords(text: str) -> list[str]:
     upper-cased, in order (after codepoint escapes are applied)."""
     text = unescape_codepoints(text)
     return [match.group(1).upper() for match in _TOKEN.finditer(text) if match.group(1)]
+
+
+_OPENING, _CLOSING = frozenset("{(["), frozenset("})]")
+
+
+def nesting_depth(text: str) -> int:
+    """The deepest nesting of ``{ ( [`` in ``text`` outside strings, IRIs and comments (a
+    parser recurses once per level: the store's would overflow its stack on a deep one)."""
+    depth = deepest = 0
+    for match in _TOKEN.finditer(unescape_codepoints(text)):
+        token = match.group()
+        if token in _OPENING:
+            depth += 1
+            deepest = max(deepest, depth)
+        elif token in _CLOSING:
+            depth = max(depth - 1, 0)
+    return deepest
 
 
 def reaches_out(text: str) -> str | None:

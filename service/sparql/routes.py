@@ -67,7 +67,7 @@ from service.rdf.store import (
     TripleStore,
 )
 from service.sparql.gate import QueryGate, Slot, TooManyQueries
-from service.sparql.lexer import reaches_out
+from service.sparql.lexer import nesting_depth, reaches_out
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["sparql"])
@@ -107,6 +107,9 @@ DEFAULT_TIMEOUT_SECONDS = 10.0
 DEFAULT_MAX_ROWS = 10_000
 DEFAULT_MAX_RESULT_BYTES = 64 * 1024 * 1024
 MAX_REQUEST_BYTES = 1024 * 1024
+# Real queries nest a few levels; 1,000 nested groups crash Oxigraph 0.5.13 (its recursive
+# parser overflows the stack and the process dies), 100 do not.
+MAX_NESTING_DEPTH = 64
 STREAM_PREFETCH_BYTES = 64 * 1024
 BATCH_BYTES = 64 * 1024  # Oxigraph writes ~1 KiB chunks; scan and relay in batches of these
 # The HTTP client's own timeout stays behind the deadline, so the deadline decides.
@@ -782,6 +785,13 @@ async def _answer(
             f"{reaching} is not accepted here: this endpoint answers from the collection's own "
             "store and never sends requests to other servers (SPARQL 1.1 Federated Query)",
             keyword=reaching,
+        )
+    depth = nesting_depth(sparql.text)
+    if depth > MAX_NESTING_DEPTH:
+        raise InvalidQuery(
+            f"the query nests {depth} levels of brackets; at most {MAX_NESTING_DEPTH} are accepted",
+            depth=depth,
+            max_depth=MAX_NESTING_DEPTH,
         )
     result_set = form not in GRAPH_FORMS
     offers = RESULT_SET_TYPES if result_set else GRAPH_TYPES

@@ -14,7 +14,7 @@ import pytest
 
 from service.rdf import OxigraphProcess
 from service.sparql.gate import QueryGate, TooManyQueries
-from service.sparql.lexer import keywords, reaches_out
+from service.sparql.lexer import keywords, nesting_depth, reaches_out
 from tests.rdf.conftest import LiveServer, serve
 from tests.rdf.test_sparql_endpoint import UNCANCELLABLE, problem
 
@@ -149,3 +149,17 @@ def test_past_the_per_client_cap_is_429_and_slots_come_back(
         assert live.app.state.sparql_gate.running() == 0
         after = httpx.get(live.sparql_url, params={"query": "ASK {}"}, timeout=10)
         assert after.status_code == 200
+
+
+def test_deep_nesting_is_refused_before_it_reaches_the_store(
+    sparql_server: LiveServer, oxigraph: OxigraphProcess
+) -> None:
+    """1,000 nested groups kill Oxigraph 0.5.13 (stack overflow): never send it one."""
+    deep = "SELECT * WHERE " + "{ " * 1000 + "?s ?p ?o " + "} " * 1000
+    body = problem(httpx.post(sparql_server.sparql_url, data={"query": deep}), 400, "invalid-query")
+    assert body["depth"] == 1000 and body["max_depth"] == 64
+    assert oxigraph.running
+    brackets_in_a_string = 'SELECT * WHERE { ?s ?p "' + "{" * 1000 + '" }'
+    assert nesting_depth(brackets_in_a_string) == 1
+    fine = "SELECT * WHERE " + "{ " * 20 + "?s ?p ?o " + "} " * 20 + " LIMIT 1"
+    assert httpx.post(sparql_server.sparql_url, data={"query": fine}).status_code == 200
