@@ -138,7 +138,11 @@ def test_past_the_per_client_cap_is_429_and_slots_come_back(
                     asyncio.create_task(http.get(live.sparql_url, params={"query": UNCANCELLABLE}))
                     for _ in range(2)
                 ]
-                await asyncio.sleep(0.5)
+                for _ in range(200):  # until both hold their slots (the gate is in-process)
+                    gate = getattr(live.app.state, "sparql_gate", None)
+                    if gate is not None and gate.running() == 2:
+                        break
+                    await asyncio.sleep(0.01)
                 third = await http.get(live.sparql_url, params={"query": "ASK {}"})
                 return [third, *await asyncio.gather(*slow)]
 
