@@ -16,6 +16,7 @@ MISSING = "00000000-0000-0000-0000-000000000000"
 # Every route of the API, classified by hand: a new route fails this test until it is listed.
 PUBLIC_READS = {
     ("GET", "/health"),
+    ("GET", "/metrics"),
     ("GET", "/scans"),
     ("GET", "/scans/{scan_id}"),
     ("GET", "/scans/{scan_id}/file"),
