@@ -39,7 +39,7 @@ from ontology.records import (
     ObjectRecord,
     ScanLink,
 )
-from ontology.vocabulary import concept, slug_of
+from ontology.vocabulary import concept, related, slug_of
 
 __all__ = [
     "SOFTWARE_NAME",
@@ -63,6 +63,14 @@ __all__ = [
 SOFTWARE_NAME = "heritage-repository"
 ReviewStatus = TypingLiteral["pending", "accepted", "rejected"]
 REVIEW_STATUSES: tuple[str, ...] = ("pending", "accepted", "rejected")
+
+#: What a guess of each facet proposes: a visual item of this role, the shape a curated
+#: statement of the record has (``obj P65_shows_visual_item item``, ``item P2_has_type term``).
+FACET_ROLES: dict[str, URIRef] = {
+    "patterns": HER.PatternVisualItem,
+    "motifs": HER.MotifVisualItem,
+    "style": HER.StyleVisualItem,
+}
 
 # CRM 7.1 local names that are not Python identifiers, spelt once.
 E22_HUMAN_MADE_OBJECT = CRM["E22_Human-Made_Object"]
@@ -234,9 +242,19 @@ def _add_visual_item(
         graph.add((item, CRM.P2_has_type, concept_iri))
 
 
-def _identifier_type(type_name: str) -> Node:
-    # A known identifier type is a concept; anything else a curator wrote stays text.
-    return concept(type_name, "identifier-types") or Literal(type_name)
+def identifier_type_iri(base: str, name: str) -> URIRef:
+    """The IRI of an identifier type a curator named outside the vocabulary:
+    ``{base}identifier-types/{slug of name}``."""
+    return URIRef(f"{_root(base)}identifier-types/{name_slug(name)}")
+
+
+def _identifier_type(graph: TripleSink, type_name: str, base: str) -> URIRef:
+    """A known identifier type is a concept of the vocabulary; any other a curator wrote is
+    an ``E55_Type`` of its own, named by the text (P2's range is E55, never a literal)."""
+    known = concept(type_name, "identifier-types")
+    if known is not None:
+        return known
+    return _add_named(graph, identifier_type_iri(base, type_name), CRM.E55_Type, type_name)
 
 
 def record_to_graph(record: ObjectRecord, *, base: str, object_id: str) -> Graph:
@@ -283,7 +301,7 @@ def record_to_triples(record: ObjectRecord, *, base: str, object_id: str) -> lis
         graph.add((obj, CRM.P1_is_identified_by, node))
         graph.add((node, RDF.type, CRM.E42_Identifier))
         graph.add((node, CRM.P190_has_symbolic_content, Literal(identifier.value)))
-        graph.add((node, CRM.P2_has_type, _identifier_type(identifier.type)))
+        graph.add((node, CRM.P2_has_type, _identifier_type(graph, identifier.type, base)))
 
     if record.description is not None:
         graph.add((obj, CRM.P3_has_note, Literal(record.description)))
@@ -313,6 +331,9 @@ def record_to_triples(record: ObjectRecord, *, base: str, object_id: str) -> lis
     for pattern in record.patterns:
         item = _part(obj, f"pattern-{pattern}")
         _add_visual_item(graph, obj, item, HER.PatternVisualItem, [HER[pattern], *style])
+        # a pattern is composed of its motifs (seed 001 §4): those of the record it relates to
+        for motif in sorted(set(record.motifs) & related(pattern)):
+            graph.add((item, CRM.P106_is_composed_of, _part(obj, f"motif-{motif}")))
     for motif in record.motifs:
         item = _part(obj, f"motif-{motif}")
         _add_visual_item(graph, obj, item, HER.MotifVisualItem, [HER[motif], *style])
@@ -497,9 +518,12 @@ def graph_to_record(graph: Graph, *, base: str, object_id: str) -> ObjectRecord:
         if value is None:
             raise ValueError(f"identifier {node} has no crm:P190_has_symbolic_content")
         type_node = _one(graph, node, CRM.P2_has_type)
-        if isinstance(type_node, URIRef):
+        if isinstance(type_node, URIRef) and slug_of(type_node) is None:  # a curator's E55
+            name = _literal_text(graph, type_node, RDFS.label)
+            identifiers.append(Identifier(value=value, type=name or str(type_node)))
+        elif isinstance(type_node, URIRef):
             identifiers.append(Identifier(value=value, type=_concept_slug(type_node, "type")))
-        elif type_node is not None:
+        elif type_node is not None:  # written by an older release
             identifiers.append(Identifier(value=value, type=str(type_node)))
         else:
             identifiers.append(Identifier(value=value))
@@ -708,8 +732,9 @@ def attribute_assignment_graph(
     base: str,
     assignment_id: str,
     target: URIRef,
-    assigned: URIRef,
-    property_type: URIRef,
+    target_is_object: bool,
+    facet: str,
+    term: URIRef,
     confidence: float,
     method: str,
     software_version: str,
@@ -719,9 +744,13 @@ def attribute_assignment_graph(
 ) -> Graph:
     """The graph of an automatic classification: a CRM ``E13_Attribute_Assignment``.
 
-    The software is a tool, not an actor, in CRM (``P14_carried_out_by`` ranges over
-    ``E39_Actor``), so the assignment is also a CRMdig ``D10_Software_Execution`` that
-    ``L23_used_software_or_firmware`` the software.
+    A guess has the shape of the statement it would become: it assigns (``P141_assigned``) a
+    visual item of the facet's role typed with the term, by ``P65_shows_visual_item`` for an
+    object, just as the curated record says ``object P65 item . item P2_has_type term``. A scan
+    is a ``D9_Data_Object``, outside P65's domain (E24): a guess about a scan alone says the
+    scan refers to the item (``P67_refers_to``). The software is a tool, not an actor, in CRM
+    (``P14_carried_out_by`` ranges over ``E39_Actor``), so the assignment is also a CRMdig
+    ``D10_Software_Execution`` that ``L23_used_software_or_firmware`` the software.
 
     Parameters
     ----------
@@ -731,11 +760,13 @@ def attribute_assignment_graph(
         Fixes the IRI (:func:`assignment_iri`).
     target : rdflib.URIRef
         What was classified (``P140_assigned_attribute_to``), an object or a scan.
-    assigned : rdflib.URIRef
-        The concept assigned (``P141_assigned``), e.g. ``HER["regency"]``.
-    property_type : rdflib.URIRef
-        The property the assignment is about (``P177_assigned_property_of_type``), e.g.
-        ``CRM.P2_has_type``.
+    target_is_object : bool
+        True for an object (an ``E22_Human-Made_Object``), False for a scan (a ``D9``).
+    facet : {"patterns", "motifs", "style", "kind"}
+        Which kind of visual item is guessed (:data:`FACET_ROLES`); ``"kind"`` guesses the
+        object type itself (``P2_has_type``, assigning the concept).
+    term : rdflib.URIRef
+        The concept, e.g. ``HER["regency"]``.
     confidence : float
         In [0, 1] (``her:confidence``, an ``xsd:decimal``).
     method : str
@@ -753,6 +784,8 @@ def attribute_assignment_graph(
     -------
     rdflib.Graph
     """
+    if facet not in (*FACET_ROLES, "kind"):
+        raise ValueError(f"facet must be one of {', '.join(FACET_ROLES)}, kind, not {facet!r}")
     in_range = isinstance(confidence, int | float) and 0.0 <= confidence <= 1.0
     if isinstance(confidence, bool) or not in_range:
         raise ValueError(f"confidence must be a number in [0, 1], not {confidence!r}")
@@ -766,7 +799,20 @@ def attribute_assignment_graph(
     graph.add((assignment, RDF.type, CRM.E13_Attribute_Assignment))
     graph.add((assignment, RDF.type, CRMDIG.D10_Software_Execution))
     graph.add((assignment, CRM.P140_assigned_attribute_to, target))
-    graph.add((assignment, CRM.P141_assigned, assigned))
+    # the target's class, so that the graph alone shows the property fits its domain
+    graph.add(
+        (target, RDF.type, E22_HUMAN_MADE_OBJECT if target_is_object else CRMDIG.D9_Data_Object)
+    )
+    if facet == "kind":  # the record says `object P2_has_type kind`: so does the guess
+        graph.add((assignment, CRM.P141_assigned, term))
+        property_type = CRM.P2_has_type if target_is_object else CRM.P67_refers_to
+    else:
+        item = _part(assignment, "visual-item")
+        graph.add((item, RDF.type, CRM.E36_Visual_Item))
+        graph.add((item, RDF.type, FACET_ROLES[facet]))
+        graph.add((item, CRM.P2_has_type, term))
+        graph.add((assignment, CRM.P141_assigned, item))
+        property_type = CRM.P65_shows_visual_item if target_is_object else CRM.P67_refers_to
     graph.add((assignment, CRM.P177_assigned_property_of_type, property_type))
     software = _add_software(graph, base, software_version)
     graph.add((assignment, CRMDIG.L23_used_software_or_firmware, software))

@@ -164,3 +164,15 @@ def concepts_in(scheme_slug: str) -> dict[str, str]:
         for slug, found in sorted(_concepts().items())
         if scheme_slug in found.schemes
     }
+
+
+@cache
+def related(slug: str) -> frozenset[str]:
+    """The slugs of the concepts ``skos:related`` to this one, either way round: the motifs
+    a pattern is composed of (seed 001 §4), or the patterns a motif belongs to."""
+    iri = concept(slug)
+    if iri is None:
+        return frozenset()
+    graph = load_vocabulary()
+    linked = set(graph.objects(iri, SKOS.related)) | set(graph.subjects(SKOS.related, iri))
+    return frozenset(s for s in (slug_of(node) for node in linked if isinstance(node, URIRef)) if s)

@@ -10,7 +10,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from ontology.mapping import attribute_assignment_graph, object_iri, scan_iri
-from ontology.namespaces import CRM, HER
+from ontology.namespaces import HER
 from ontology.records import ObjectRecord
 from ontology.vocabulary import concept
 from service import __version__
@@ -37,8 +37,9 @@ def assignment_graph(base: str, a: AttributeAssignment) -> Graph:
         base=base,
         assignment_id=a.id,
         target=target,
-        assigned=HER[a.term],
-        property_type=CRM["P2_has_type"],
+        target_is_object=a.object_id is not None,
+        facet=a.facet,
+        term=HER[a.term],
         confidence=a.confidence,
         method=a.method,
         software_version=__version__,

@@ -22,6 +22,7 @@ from ontology.mapping import (
 )
 from ontology.namespaces import CRM, CRMDIG, CRMDIG_FORTH, HER, OWL, RDF, RDFS, XSD
 from ontology.records import ObjectRecord
+from ontology.validation import validate
 from ontology.vocabulary import load_crmdig_alignment
 from tests.ontology.factories import BASE, MINIMAL, full_record, minimal_record, varied_record
 
@@ -64,8 +65,9 @@ def assignment(**overrides: object) -> Graph:
         base=BASE,
         assignment_id="a1",
         target=object_iri(BASE, "o1"),
-        assigned=HER["regency"],
-        property_type=CRM.P2_has_type,
+        target_is_object=True,
+        facet="style",
+        term=HER["regency"],
         confidence=0.82,
         method="saliency-retrieval",
         software_version="0.1.0",
@@ -153,7 +155,11 @@ def test_full_record_is_modelled_in_crm() -> None:
             Literal("Egg and dart cornice, drawing room"),
         ),
         (URIRef(f"{obj}#identifier-0"), CRM.P2_has_type, HER["accession"]),
-        (URIRef(f"{obj}#identifier-1"), CRM.P2_has_type, Literal("old stock number")),
+        (
+            URIRef(f"{obj}#identifier-1"),
+            CRM.P2_has_type,
+            URIRef(f"{BASE}identifier-types/old-stock-number"),
+        ),
         (obj, CRM.P3_has_note, Literal("A run of cornice.")),
         (obj, CRM.P128_carries, URIRef(f"{obj}#mark")),
         (URIRef(f"{obj}#mark"), RDF.type, CRM.E37_Mark),
@@ -354,8 +360,14 @@ def test_attribute_assignment_graph() -> None:
     node = URIRef(f"{BASE}assignments/a1")
     assert (node, RDF.type, CRM.E13_Attribute_Assignment) in graph
     assert (node, CRM.P140_assigned_attribute_to, object_iri(BASE, "o1")) in graph
-    assert (node, CRM.P141_assigned, HER["regency"]) in graph
-    assert (node, CRM.P177_assigned_property_of_type, CRM.P2_has_type) in graph
+    # the shape of the curated statement: object P65 item, item P2 term
+    item = graph.value(node, CRM.P141_assigned)
+    assert (item, RDF.type, CRM.E36_Visual_Item) in graph
+    assert (item, RDF.type, HER.StyleVisualItem) in graph
+    assert (item, CRM.P2_has_type, HER["regency"]) in graph
+    assert (node, CRM.P177_assigned_property_of_type, CRM.P65_shows_visual_item) in graph
+    assert (object_iri(BASE, "o1"), RDF.type, E22) in graph
+    assert validate(graph).conforms, validate(graph).text
     assert (node, CRMDIG.L23_used_software_or_firmware, software_iri(BASE, "0.1.0")) in graph
     confidence = graph.value(node, HER.confidence)
     assert isinstance(confidence, Literal) and confidence.datatype == XSD.decimal
@@ -381,3 +393,44 @@ def test_attribute_assignment_graph() -> None:
 def test_attribute_assignment_refuses_bad_input(overrides: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         assignment(**overrides)
+
+
+def test_a_guess_about_a_scan_refers_to_the_item() -> None:
+    """A scan (D9) is outside P65's domain: its guess says the scan refers to the item."""
+    graph = assignment(target=scan_iri(BASE, "s1"), target_is_object=False, facet="patterns",
+                       term=HER["fret"])  # fmt: skip
+    node = URIRef(f"{BASE}assignments/a1")
+    assert (node, CRM.P177_assigned_property_of_type, CRM.P67_refers_to) in graph
+    assert (scan_iri(BASE, "s1"), RDF.type, CRMDIG.D9_Data_Object) in graph
+    item = graph.value(node, CRM.P141_assigned)
+    assert (item, RDF.type, HER.PatternVisualItem) in graph
+    assert validate(graph).conforms, validate(graph).text
+    with pytest.raises(ValueError, match="facet"):
+        assignment(facet="colour")
+
+
+def test_a_pattern_is_composed_of_its_motifs() -> None:
+    record = ObjectRecord.model_validate(
+        MINIMAL | {"patterns": ["egg-and-dart"], "motifs": ["dart", "egg", "acanthus"]}
+    )
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    obj = object_iri(BASE, "o1")
+    pattern = URIRef(f"{obj}#pattern-egg-and-dart")
+    parts = set(graph.objects(pattern, CRM.P106_is_composed_of))
+    assert parts == {URIRef(f"{obj}#motif-egg"), URIRef(f"{obj}#motif-dart")}  # not acanthus
+    assert validate(graph).conforms, validate(graph).text
+    assert round_trip(record) == record
+
+
+def test_an_identifier_type_outside_the_vocabulary_is_an_e55_type() -> None:
+    record = ObjectRecord.model_validate(
+        MINIMAL | {"identifiers": [{"value": "J/7", "type": "old stock number"}]}
+    )
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    node = graph.value(object_iri(BASE, "o1"), CRM.P1_is_identified_by)
+    kind = graph.value(node, CRM.P2_has_type)
+    assert kind == URIRef(f"{BASE}identifier-types/old-stock-number")
+    assert (kind, RDF.type, CRM.E55_Type) in graph
+    assert (kind, RDFS.label, Literal("old stock number")) in graph
+    assert validate(graph).conforms, validate(graph).text
+    assert round_trip(record) == record

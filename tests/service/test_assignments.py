@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rdflib import URIRef
+from rdflib import RDF, URIRef
 
 from ontology.namespaces import CRM, HER
 from tests.service.test_objects import buck_record, create, stored_graph
@@ -24,7 +24,11 @@ def test_a_guess_is_never_stated_as_fact(client, auth) -> None:  # type: ignore[
     assert graph is not None
     me = URIRef(guess["iri"])
     assert (me, CRM["P140_assigned_attribute_to"], URIRef(obj["iri"])) in graph
-    assert (me, CRM["P141_assigned"], HER["fret"]) in graph
+    # the shape of the curated statement it would become: object P65 item, item P2 fret
+    assert (me, CRM["P177_assigned_property_of_type"], CRM["P65_shows_visual_item"]) in graph
+    item = graph.value(me, CRM["P141_assigned"])
+    assert (item, CRM["P2_has_type"], HER["fret"]) in graph
+    assert (item, RDF.type, HER["PatternVisualItem"]) in graph
     record_graph = stored_graph(client, obj["iri"])
     assert record_graph is not None
     assert (None, CRM["P2_has_type"], HER["fret"]) not in record_graph  # not a curated fact

@@ -9,7 +9,7 @@ import pytest
 from rdflib import URIRef
 
 from ontology.mapping import attribute_assignment_graph, scan_iri
-from ontology.namespaces import CRM, HER
+from ontology.namespaces import HER
 from tests.service.test_objects import buck_record, create, mould_record, moulding_record
 from tests.support import meshes
 
@@ -57,8 +57,9 @@ def collection(client, auth, tmp_path):  # type: ignore[no-untyped-def]
             base=base,
             assignment_id=f"test-{n}",
             target=scan_iri(base, scan["id"]),
-            assigned=HER[pattern],
-            property_type=CRM["P2_has_type"],
+            target_is_object=False,
+            facet="patterns",
+            term=HER[pattern],
             confidence=confidence,
             method="siftflow-knn",
             software_version="0.1.0",
