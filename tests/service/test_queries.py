@@ -45,6 +45,14 @@ def collection(client, auth, tmp_path):  # type: ignore[no-untyped-def]
         "title": "Egg and dart by another firm",
     }
     create(client, auth, foreign)
+    # a narrower kind (a cornice is a moulding), two identifiers, and only a begin date
+    cornice = moulding_record(mould["id"], "GJS-K-001") | {
+        "kind": "cornice",
+        "title": "Egg and dart cornice, hall",
+        "identifiers": [{"value": "GJS-K-001"}, {"value": "J/12", "type": "old stock number"}],
+        "production_date": {"begin": "1815"},
+    }
+    cornice = create(client, auth, cornice)
     path = meshes.write_ply(tmp_path / "unlabelled.ply", *meshes.box_mesh(2))
     with open(path, "rb") as f:
         scan = client.post("/scans", headers=auth("curator"), files={"file": ("u.ply", f)}).json()
@@ -70,7 +78,14 @@ def collection(client, auth, tmp_path):  # type: ignore[no-untyped-def]
         state.triple_store.put_graph(
             f"{base}assignments/test-{n}", graph.serialize(format="nt", encoding="utf-8")
         )
-    return {"buck": buck, "mould": mould, "moulding": moulding, "late": late, "scan": scan}
+    return {
+        "buck": buck,
+        "mould": mould,
+        "moulding": moulding,
+        "late": late,
+        "cornice": cornice,
+        "scan": scan,
+    }
 
 
 def test_every_query_has_a_sentence(collection) -> None:  # type: ignore[no-untyped-def]
@@ -80,12 +95,18 @@ def test_every_query_has_a_sentence(collection) -> None:  # type: ignore[no-unty
 
 def test_egg_and_dart_mouldings(client, collection) -> None:  # type: ignore[no-untyped-def]
     rows = select(client, "egg_and_dart_mouldings.rq")
-    assert [r["accession"] for r in rows] == ["GJS-C-001", "XX-C-003"]
+    # the cornice is a moulding too; one row per object, with its accession number only
+    assert [r["accession"] for r in rows] == ["GJS-C-001", "GJS-K-001", "XX-C-003"]
 
 
 def test_regency_by_jackson_between_1800_and_1840(client, collection) -> None:  # type: ignore[no-untyped-def]
     rows = select(client, "regency_by_jackson_1800_1840.rq")
-    assert [r["object"] for r in rows] == [collection["moulding"]["iri"]]
+    # the cornice has a begin (1815) and no end: an open-ended date is kept, 1845 is not
+    assert [r["object"] for r in rows] == [
+        collection["cornice"]["iri"],
+        collection["moulding"]["iri"],
+    ]
+    assert "end" not in rows[0]
 
 
 def test_production_chain(client, collection) -> None:  # type: ignore[no-untyped-def]
@@ -116,5 +137,5 @@ def test_objects_per_pattern_and_material(client, collection) -> None:  # type: 
     counts = {(URIRef(r["pattern"]), URIRef(r["material"])): int(r["objects"]) for r in rows}
     assert counts == {
         (HER["bead-and-reel"], HER["composition-plaster"]): 1,
-        (HER["egg-and-dart"], HER["plaster"]): 2,
+        (HER["egg-and-dart"], HER["plaster"]): 3,  # the moulding, the cornice, the foreign one
     }
