@@ -9,11 +9,13 @@ from fastapi import Request
 from fastapi.responses import JSONResponse, Response
 from rdflib import Graph
 
+from ontology.jsonld import EXPANDED_PROFILE, compacted
 from ontology.namespaces import bind_all
 from service.errors import NotAcceptable
 from service.negotiation import negotiate
 
 JSON = "application/json"
+JSON_LD = "application/ld+json"
 RDF_FORMATS = {  # media type -> rdflib serializer
     "text/turtle": "turtle",
     "application/ld+json": "json-ld",
@@ -40,10 +42,29 @@ def represent(
     vary = {"Vary": "Accept", **(headers or {})}
     if chosen == JSON:
         return JSONResponse(json_body(), headers=vary)
-    return rdf_response(graph(), chosen, vary)
+    return rdf_response(graph(), chosen, vary, request=request)
 
 
-def rdf_response(graph: Graph, media_type: str, headers: dict[str, str] | None = None) -> Response:
+def rdf_response(
+    graph: Graph,
+    media_type: str,
+    headers: dict[str, str] | None = None,
+    *,
+    request: Request | None = None,
+) -> Response:
     bind_all(graph)
-    body = graph.serialize(format=RDF_FORMATS[media_type], encoding="utf-8")
+    if media_type == JSON_LD and request is not None and not _asks_expanded(request):
+        # compacted with the published context, as a JSON-LD user expects
+        body = compacted(graph, context_url(request))
+    else:
+        body = graph.serialize(format=RDF_FORMATS[media_type], encoding="utf-8")
     return Response(body, media_type=media_type, headers=headers or {"Vary": "Accept"})
+
+
+def context_url(request: Request) -> str:
+    """Where the JSON-LD context is published: ``{base}context.jsonld``."""
+    return f"{request.app.state.settings.base_iri}context.jsonld"
+
+
+def _asks_expanded(request: Request) -> bool:
+    return EXPANDED_PROFILE in request.headers.get("accept", "")

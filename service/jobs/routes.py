@@ -59,7 +59,8 @@ def get_job_file(
     if chosen is None:
         raise NotAcceptable(f"this resource is available as {', '.join(offers)}")
     if chosen != job_file.media_type:
-        return rdf_response(derived_file_graph(settings.base_iri, job_file.job, job_file), chosen)
+        graph = derived_file_graph(settings.base_iri, job_file.job, job_file)
+        return rdf_response(graph, chosen, request=request)
     path = blobs.path(job_file.sha256)
     if not path.is_file():
         raise NotFound(f"the blob of {name!r} is missing from the store")

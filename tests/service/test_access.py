@@ -26,6 +26,7 @@ PUBLIC_READS = {
     ("GET", "/objects"),
     ("GET", "/objects/{object_id}"),
     ("GET", "/vocabulary"),
+    ("GET", "/context.jsonld"),
     ("GET", "/sparql"),
     ("POST", "/sparql"),
     ("GET", "/assignments"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from collections.abc import Callable
@@ -10,6 +11,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 from rdflib import Graph, URIRef
+from rdflib.compare import isomorphic
 
 from ontology.namespaces import CRM, CRMDIG, HER
 from service.app import make_triple_store
@@ -267,3 +269,30 @@ def test_scans_link_to_objects_as_digitisations(client, auth, tmp_path) -> None:
     assert client.delete(f"/scans/{scan['id']}", headers=auth("curator")).status_code == 409
     unknown = buck_record("GJS-B-002") | {"scans": [{"scan": "no-such-scan"}]}
     assert client.post("/objects", headers=auth("curator"), json=unknown).status_code == 422
+
+
+def test_json_ld_is_compacted_with_the_published_context(client, auth) -> None:  # type: ignore[no-untyped-def]
+    buck, mould, moulding = chain(client, auth)
+    path = f"/objects/{moulding['id']}"
+    answer = client.get(path, headers={"Accept": "application/ld+json"})
+    assert answer.status_code == 200
+    document = answer.json()
+    base = client.app.state.settings.base_iri  # type: ignore[attr-defined]
+    assert document["@context"] == f"{base}context.jsonld"
+    text = answer.text
+    assert '"classified_as"' in text and '"identified_by"' in text and '"_label"' in text
+    # the published context, fetched as a client would, expands it to the Turtle's triples
+    context = client.get("/context.jsonld")
+    assert context.status_code == 200
+    assert context.headers["content-type"].startswith("application/ld+json")
+    document["@context"] = context.json()["@context"]
+    expanded = Graph().parse(data=json.dumps(document), format="json-ld")
+    turtle = Graph().parse(
+        data=client.get(path, headers={"Accept": "text/turtle"}).text, format="turtle"
+    )
+    assert len(expanded) == len(turtle)
+    assert isomorphic(expanded, turtle)
+    # the expanded form, for a client that asks for it by profile
+    profile = 'application/ld+json;profile="http://www.w3.org/ns/json-ld#expanded"'
+    full = client.get(path, headers={"Accept": profile})
+    assert full.status_code == 200 and "@context" not in full.text
