@@ -8,7 +8,7 @@ from typing import NamedTuple
 from pyshacl import validate as shacl_validate
 from rdflib import BNode, Graph, Literal, Node, URIRef
 
-from ontology.namespaces import RDF, RDFS, SH, SKOS, bind_all
+from ontology.namespaces import HER, RDF, RDFS, SH, SKOS, bind_all
 from ontology.vocabulary import load_turtle, load_vocabulary, slug_of
 
 __all__ = ["ValidationReport", "load_shapes", "validate"]
@@ -44,10 +44,18 @@ def load_shapes() -> Graph:
 
 @cache
 def _ontology_facts() -> Graph:
-    """What the shapes look up in the vocabulary: concept types, schemes, subclasses."""
+    """What the shapes look up in the vocabulary: concept types, schemes, subclasses, the
+    kinds' hierarchy and production chain, and the slugs messages name concepts by."""
     vocabulary = load_vocabulary()
     facts = Graph()
-    for predicate in (RDF.type, SKOS.inScheme, RDFS.subClassOf):
+    for predicate in (
+        RDF.type,
+        SKOS.inScheme,
+        RDFS.subClassOf,
+        SKOS.broader,
+        SKOS.notation,
+        HER.madeFromKind,
+    ):
         facts += vocabulary.triples((None, predicate, None))
     return facts
 

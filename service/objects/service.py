@@ -12,7 +12,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ontology.mapping import object_iri, record_to_graph
-from ontology.namespaces import CRM
+from ontology.namespaces import CRM, HER
 from ontology.records import ObjectRecord
 from ontology.validation import validate
 from service.errors import Conflict, Invalid, NotFound
@@ -20,10 +20,8 @@ from service.objects.models import HeritageObject
 from service.objects.repository import ObjectRepository, OutboxRepository
 from service.rdf_sync import OBJECT
 
+
 # What each kind of object is produced from: the buck -> mould -> moulding chain.
-MADE_FROM_KIND = {"moulding": "mould", "mould": "buck"}
-
-
 class InvalidRecord(Invalid):
     type_slug, title = "invalid-record", "The record does not fit the collection's model"
 
@@ -84,19 +82,10 @@ class ObjectService:
         if record.made_from:
             kinds = self.objects.existing_ids([record.made_from])
             if record.made_from in kinds:
-                data.add(
-                    (
-                        object_iri(self.base, record.made_from),
-                        RDF.type,
-                        CRM["E22_Human-Made_Object"],
-                    )
-                )
-                expected = MADE_FROM_KIND.get(record.kind)
-                if expected and kinds[record.made_from] != expected:
-                    raise InvalidRecord(
-                        f"a {record.kind} is made from a {expected}, but {record.made_from} "
-                        f"is a {kinds[record.made_from]}"
-                    )
+                source = object_iri(self.base, record.made_from)
+                data.add((source, RDF.type, CRM["E22_Human-Made_Object"]))
+                # its kind, so the shapes can check the production chain (her:madeFromKind)
+                data.add((source, CRM.P2_has_type, HER[kinds[record.made_from]]))
         report = validate(data)
         if not report.conforms:
             raise InvalidRecord(

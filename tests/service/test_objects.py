@@ -118,7 +118,12 @@ def test_object_iri_negotiates_rdf(client, auth, media_type) -> None:  # type: i
     assert response.status_code == 200
     assert response.headers["content-type"].startswith(media_type)
     assert response.headers["vary"] == "Accept"
-    graph = Graph().parse(data=response.content, format=RDFLIB_FORMAT[media_type])
+    data = response.content
+    if media_type == "application/ld+json":  # its @context is a URL of the service: inline it
+        document = response.json()
+        document["@context"] = client.get("/context.jsonld").json()["@context"]
+        data = json.dumps(document).encode()
+    graph = Graph().parse(data=data, format=RDFLIB_FORMAT[media_type])
     assert (URIRef(buck["iri"]), CRM["P45_consists_of"], HER["hardwood"]) in graph
 
 
