@@ -311,7 +311,13 @@ def record_to_triples(record: ObjectRecord, *, base: str, object_id: str) -> lis
         graph.add((mark, RDF.type, CRM.E37_Mark))
         graph.add((mark, CRM.P190_has_symbolic_content, Literal(record.historical_marks)))
 
-    if record.maker or record.production_date or record.techniques or record.made_from:
+    if (
+        record.maker
+        or record.designer
+        or record.production_date
+        or record.techniques
+        or record.made_from
+    ):
         _add_production(graph, obj, record, base)
 
     for material in record.materials:
@@ -362,11 +368,21 @@ def _add_production(graph: TripleSink, obj: URIRef, record: ObjectRecord, base: 
             _partial_date_literal(dates.end) if dates.end else None,
         )
     if record.maker is not None:
-        agent_type = CRM.E21_Person if record.maker.kind == "person" else CRM.E74_Group
-        agent = _add_named(graph, agent_iri(base, record.maker.name), agent_type, record.maker.name)
-        graph.add((production, CRM.P14_carried_out_by, agent))
+        graph.add((production, CRM.P14_carried_out_by, _add_agent(graph, record.maker, base)))
+    if record.designer is not None:
+        # the designer carried out a part of the production, the design, not the making
+        design = _part(obj, "design")
+        graph.add((production, CRM.P9_consists_of, design))
+        graph.add((design, RDF.type, CRM.E7_Activity))
+        graph.add((design, RDF.type, HER.DesignActivity))
+        graph.add((design, CRM.P14_carried_out_by, _add_agent(graph, record.designer, base)))
     for technique in record.techniques:
         graph.add((production, CRM.P32_used_general_technique, HER[technique]))
+
+
+def _add_agent(graph: TripleSink, agent: Maker, base: str) -> URIRef:
+    agent_type = CRM.E21_Person if agent.kind == "person" else CRM.E74_Group
+    return _add_named(graph, agent_iri(base, agent.name), agent_type, agent.name)
 
 
 def _add_digitization(graph: TripleSink, obj: URIRef, link: ScanLink, base: str) -> None:
@@ -472,6 +488,14 @@ def _identifier_order(node: Node) -> tuple[bool, int, str]:
     return (match is None, int(match.group(1)) if match else 0, str(node))
 
 
+def _agent(graph: Graph, activity: Node, what: str) -> Maker | None:
+    agent = _one(graph, activity, CRM.P14_carried_out_by)
+    if agent is None:
+        return None
+    is_person = (agent, RDF.type, CRM.E21_Person) in graph
+    return Maker(name=_label(graph, agent, what), kind="person" if is_person else "group")
+
+
 def graph_to_record(graph: Graph, *, base: str, object_id: str) -> ObjectRecord:
     """Read a record back from a graph :func:`record_to_graph` wrote (or a store holding it).
 
@@ -533,16 +557,14 @@ def graph_to_record(graph: Graph, *, base: str, object_id: str) -> ObjectRecord:
         _literal_text(graph, mark, CRM.P190_has_symbolic_content) if mark is not None else None
     )
 
-    maker = production_date = made_from = None
+    maker = designer = production_date = made_from = None
     techniques: list[str] = []
     production = _one_production(graph, obj)
     if production is not None:
-        agent = _one(graph, production, CRM.P14_carried_out_by)
-        if agent is not None:
-            is_person = (agent, RDF.type, CRM.E21_Person) in graph
-            maker = Maker(
-                name=_label(graph, agent, "maker"), kind="person" if is_person else "group"
-            )
+        maker = _agent(graph, production, "maker")
+        design = _one(graph, production, CRM.P9_consists_of)
+        if design is not None:
+            designer = _agent(graph, design, "designer")
         begin, end = _time_span_bounds(graph, production)
         if begin is not None or end is not None:
             production_date = DateRange(begin=begin, end=end)
@@ -564,6 +586,7 @@ def graph_to_record(graph: Graph, *, base: str, object_id: str) -> ObjectRecord:
         description=_literal_text(graph, obj, CRM.P3_has_note),
         historical_marks=historical_marks,
         maker=maker,
+        designer=designer,
         production_date=production_date,
         techniques=techniques,
         materials=_concept_slugs(graph.objects(obj, CRM.P45_consists_of), "material"),

@@ -186,6 +186,7 @@ class ObjectRecord(_Strict):
     description: Text | None = None
     historical_marks: Text | None = None
     maker: Maker | None = None
+    designer: Maker | None = None  # who designed the form, when that is not the maker
     production_date: DateRange | None = None
     techniques: SlugSet = []
     materials: SlugSet = []

@@ -176,3 +176,27 @@ def related(slug: str) -> frozenset[str]:
     graph = load_vocabulary()
     linked = set(graph.objects(iri, SKOS.related)) | set(graph.subjects(SKOS.related, iri))
     return frozenset(s for s in (slug_of(node) for node in linked if isinstance(node, URIRef)) if s)
+
+
+@cache
+def made_from_kinds(kind: str) -> frozenset[str]:
+    """The object types an object of ``kind`` may be produced from (``her:madeFromKind`` of the
+    kind or a broader one, with their narrower kinds); empty when the chain says nothing."""
+    graph = load_vocabulary()
+    iri = concept(kind, "object-types")
+    if iri is None:
+        return frozenset()
+    stages = {iri, *graph.transitive_objects(iri, SKOS.broader)}
+    allowed = {
+        source
+        for stage in stages
+        for source in graph.objects(stage, HER.madeFromKind)
+        if isinstance(source, URIRef)
+    }
+    if not allowed:
+        return frozenset()
+    return frozenset(
+        slug
+        for slug in concepts_in("object-types")
+        if {concept(slug), *graph.transitive_objects(concept(slug), SKOS.broader)} & allowed
+    )

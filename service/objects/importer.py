@@ -2,10 +2,12 @@
 
 Columns (header names are matched loosely: case, spaces and '/' do not matter):
 identifier (required), kind (default moulding), title, description, historical marks,
-designer/maker, dates ("1820", "1820-1825", "c. 1820", "1820-05-01/1821"), material(s),
-technique(s), style, pattern names, motifs, cross section, storage location, installation
-locations, made from (the identifier of the mould or buck). Several values in one cell are
-separated by ';'. Terms may be given by label, alternative label or slug.
+designer/maker (the maker), designer (who designed the form, when not the maker; a person
+unless "designer kind" says group), dates ("1820", "1820-1825", "c. 1820",
+"1820-05-01/1821"), material(s), technique(s), style, pattern names, motifs, cross section,
+storage location, installation locations, made from (the identifier of the mould or buck).
+Several values in one cell are separated by ';'. Terms may be given by label, alternative
+label or slug.
 
 Rows become objects with ids derived from their identifiers (UUID 5), so an interrupted import
 can be run again: rows already imported with the same content are skipped.
@@ -30,7 +32,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from ontology.namespaces import HER, SKOS
 from ontology.records import ObjectRecord
-from ontology.vocabulary import load_vocabulary, scheme_iri
+from ontology.vocabulary import load_vocabulary, made_from_kinds, scheme_iri
 from service.db import utcnow
 from service.objects.models import GraphOutbox, HeritageObject, ObjectScan
 from service.objects.repository import ObjectRepository
@@ -51,7 +53,8 @@ COLUMN_ALIASES = {
     "marks": "historical_marks",
     "designermaker": "maker",
     "maker": "maker",
-    "designer": "maker",
+    "designer": "designer",
+    "designerkind": "designer_kind",
     "makerkind": "maker_kind",
     "dates": "dates",
     "date": "dates",
@@ -194,6 +197,8 @@ def _record_from_cells(
         data["installation_locations"] = _split(cells["installation_locations"])
     if "maker" in cells:
         data["maker"] = {"name": cells["maker"], "kind": cells.get("maker_kind", "group")}
+    if "designer" in cells:
+        data["designer"] = {"name": cells["designer"], "kind": cells.get("designer_kind", "person")}
     if "dates" in cells:
         match = _DATE_RANGE.match(cells["dates"])
         if match is None:
@@ -254,6 +259,17 @@ def plan_import(session: Session, text: io.TextIOBase | Iterable[str]) -> Import
                 plan.problems.append(
                     RowProblem(
                         line, "made_from", f"no object {made_from!r} in this file or the collection"
+                    )
+                )
+                continue
+            allowed = made_from_kinds(data["kind"] or "")
+            if allowed and kinds[made_from] not in allowed:  # the shapes' production chain
+                plan.problems.append(
+                    RowProblem(
+                        line,
+                        "made_from",
+                        f"a {data['kind']} is made from a {' or '.join(sorted(allowed))}, but "
+                        f"{made_from!r} is a {kinds[made_from]}",
                     )
                 )
                 continue

@@ -434,3 +434,25 @@ def test_an_identifier_type_outside_the_vocabulary_is_an_e55_type() -> None:
     assert (kind, RDFS.label, Literal("old stock number")) in graph
     assert validate(graph).conforms, validate(graph).text
     assert round_trip(record) == record
+
+
+def test_the_designer_is_not_the_maker() -> None:
+    """The designer carried out a part of the production (its design), not the making."""
+    record = ObjectRecord.model_validate(
+        MINIMAL
+        | {
+            "maker": {"name": "George Jackson and Sons"},
+            "designer": {"name": "Robert Adam", "kind": "person"},
+        }
+    )
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    production = graph.value(predicate=CRM.P108_has_produced, object=object_iri(BASE, "o1"))
+    design = graph.value(production, CRM.P9_consists_of)
+    assert (design, RDF.type, HER.DesignActivity) in graph
+    adam = graph.value(design, CRM.P14_carried_out_by)
+    assert (adam, RDF.type, CRM.E21_Person) in graph
+    assert graph.value(production, CRM.P14_carried_out_by) != adam
+    assert validate(graph).conforms, validate(graph).text
+    assert round_trip(record) == record
+    designed_only = ObjectRecord.model_validate(MINIMAL | {"designer": {"name": "Robert Adam"}})
+    assert round_trip(designed_only) == designed_only

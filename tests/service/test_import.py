@@ -20,6 +20,7 @@ X-2,someday,plaster,,
 X-3,1820,unobtainium,zigzag,
 X-1,1821,plaster,,
 X-5,1820,plaster,,NOPE-9
+X-6,1820,plaster,,X-1
 """
 
 
@@ -72,7 +73,11 @@ def test_http_import_validates_first_then_imports(client, auth) -> None:  # type
     headers = auth("curator") | {"Content-Type": "text/csv"}
     bad = client.post("/objects/import", headers=headers, content=BAD_CSV.encode())
     assert bad.status_code == 422
-    assert {p["line"] for p in bad.json()["problems"]} == {3, 4, 5, 6}
+    problems = bad.json()["problems"]
+    assert {p["line"] for p in problems} == {3, 4, 5, 6, 7}
+    # a moulding "made from" a moulding: the vocabulary's production chain, as the shapes say
+    (chain,) = [p for p in problems if p["line"] == 7]
+    assert "a moulding is made from a mould, but 'X-1' is a moulding" in chain["message"]
     assert client.get("/objects").json()["total"] == 0
     dry = client.post(
         "/objects/import", params={"dry_run": True}, headers=headers, content=GOOD_CSV.encode()
@@ -82,3 +87,16 @@ def test_http_import_validates_first_then_imports(client, auth) -> None:  # type
     done = client.post("/objects/import", headers=headers, content=GOOD_CSV.encode())
     assert done.status_code == 201 and done.json()["created"] == 4
     assert client.get("/objects").json()["total"] == 4
+
+
+def test_a_designer_column_is_the_designer_not_the_maker(client, auth) -> None:  # type: ignore[no-untyped-def]
+    csv_text = (
+        "identifier,kind,title,designer/maker,designer,material\n"
+        "GJS-B-201,buck,Buck 201,George Jackson and Sons,Robert Adam,hardwood\n"
+    )
+    headers = auth("curator") | {"Content-Type": "text/csv"}
+    done = client.post("/objects/import", headers=headers, content=csv_text.encode())
+    assert done.status_code == 201, done.text
+    (item,) = client.get("/objects").json()["items"]
+    assert item["record"]["maker"] == {"name": "George Jackson and Sons", "kind": "group"}
+    assert item["record"]["designer"] == {"name": "Robert Adam", "kind": "person"}
