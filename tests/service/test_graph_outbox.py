@@ -40,6 +40,17 @@ def _entries(session_factory: Any) -> list[GraphOutbox]:
         return list(session.query(GraphOutbox).order_by(GraphOutbox.id))
 
 
+def _change_materials(client: Any, auth: Any, buck: dict[str, Any], materials: list[str]) -> bool:
+    """PUT the buck with other materials; whether the store took the graph at once."""
+    changed = client.put(
+        f"/objects/{buck['id']}",
+        headers=auth("curator"),
+        json=buck_record() | {"materials": materials},
+    )
+    assert changed.status_code == 200, changed.text
+    return bool(changed.json()["rdf_synced"])
+
+
 def _rdf(stack: Any, *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "service.cli", "rdf", *args],
@@ -58,12 +69,7 @@ def test_retries_back_off_and_end_as_a_dead_letter(client, auth, session_factory
     live = sync.store
     sync.store = TripleStore.for_oxigraph("http://127.0.0.1:9")  # nothing listens there
     try:
-        changed = client.put(
-            f"/objects/{buck['id']}",
-            headers=auth("curator"),
-            json=buck_record() | {"materials": ["softwood"]},
-        )
-        assert changed.json()["rdf_synced"] is False
+        assert _change_materials(client, auth, buck, ["softwood"]) is False
         (entry,) = _entries(session_factory)
         assert entry.attempts == 1 and entry.dead_at is None
         assert entry.next_attempt_at > utcnow() + timedelta(seconds=10)
@@ -110,12 +116,7 @@ def test_a_refused_graph_is_dead_at_once_and_a_new_change_clears_it(
     live = sync.store
     sync.store = RefusingStore(live, buck["iri"])
     try:
-        changed = client.put(
-            f"/objects/{buck['id']}",
-            headers=auth("curator"),
-            json=buck_record() | {"materials": ["softwood"]},
-        )
-        assert changed.json()["rdf_synced"] is False
+        assert _change_materials(client, auth, buck, ["softwood"]) is False
         (entry,) = _entries(session_factory)
         assert entry.attempts == 1 and entry.dead_at is not None
         assert "StoreRejected" in entry.last_error
