@@ -125,11 +125,13 @@ def main() -> None:
                 normal = httpx.get(f"{serve.url}/sparql", params={"query": NORMAL}, timeout=30)
                 normal_ms = 1000 * (time.monotonic() - normal_started)
                 problem = answer.json().get("type", "") if answer.status_code >= 400 else ""
+                truncated = answer.headers.get("X-Result-Truncated") == "true"
                 rows.append({
                     "attack": name,
                     "status": answer.status_code,
                     "problem": problem.rsplit("/", 1)[-1],
                     "seconds": round(seconds, 2),
+                    "truncated": truncated,
                     "store_idle_after_s": round(idle_after, 2),
                     "store_rss_mb": round(rss, 1),
                     "rss_vs_start": round(rss / start_rss - 1, 3),
@@ -153,7 +155,15 @@ def main() -> None:
                 connection.close()
         finally:
             serve.stop()
-    refused = all(400 <= row["status"] < 500 or row["status"] == 504 for row in rows)
+    # an answer is acceptable only when refused (4xx), cancelled (504), or answered within the
+    # deadline with its rows cut at the limit (bounded work and memory)
+    refused = all(
+        400 <= row["status"] < 500
+        or row["status"] == 504
+        or (row["status"] == 200 and row["truncated"] and row["seconds"] < args.timeout)
+        for row in rows
+    )
+    idle_in_2_s = all(row["store_idle_after_s"] <= 2.0 for row in rows)
     rss_ok = all(row["rss_vs_start"] <= 0.10 for row in rows)
     fast = all(row["normal_query_ms"] < 100 and row["normal_query_status"] == 200 for row in rows)
     summary = {
@@ -161,7 +171,8 @@ def main() -> None:
         "deadline_s": args.timeout,
         "start_rss_mb": round(start_rss, 1),
         "listener_contacted": contacted,
-        "every_attack_refused_or_cancelled": refused,
+        "every_attack_refused_cancelled_or_bounded": refused,
+        "store_idle_within_2_s": idle_in_2_s,
         "rss_within_10_percent": rss_ok,
         "normal_query_under_100_ms": fast,
         "attacks": rows,
@@ -169,7 +180,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(summary, indent=2) + "\n")
     print(
-        f"\nrefused or cancelled: {refused}; RSS within 10 %: {rss_ok}; normal query < 100 ms: "
+        f"\nrefused, cancelled or bounded: {refused}; store idle within 2 s: {idle_in_2_s}; "
+        f"RSS within 10 %: {rss_ok}; normal query < 100 ms: "
         f"{fast}; the listener was contacted {contacted} time(s); start RSS {start_rss:.1f} MB"
     )
 
