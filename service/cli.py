@@ -209,7 +209,7 @@ def _rdf(args: argparse.Namespace) -> int:
 def _rdf_status(sync: GraphSync) -> int:
     """Every outbox entry not yet in the store: live ones with their next attempt, dead ones
     with the store's last answer. Exit 1 when there are dead letters."""
-    from service.objects.repository import OutboxRepository
+    from service.objects.repository import OutboxRepository  # the CLI imports lazily
 
     with sync.sessions() as session:
         outbox = OutboxRepository(session)

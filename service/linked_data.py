@@ -18,7 +18,7 @@ JSON = "application/json"
 JSON_LD = "application/ld+json"
 RDF_FORMATS = {  # media type -> rdflib serializer
     "text/turtle": "turtle",
-    "application/ld+json": "json-ld",
+    JSON_LD: "json-ld",
     "application/rdf+xml": "xml",
     "application/n-triples": "nt",
 }
@@ -50,10 +50,10 @@ def rdf_response(
     media_type: str,
     headers: dict[str, str] | None = None,
     *,
-    request: Request | None = None,
+    request: Request,
 ) -> Response:
     bind_all(graph)
-    if media_type == JSON_LD and request is not None and not _asks_expanded(request):
+    if media_type == JSON_LD and not _asks_expanded(request):
         # compacted with the published context, as a JSON-LD user expects
         body = compacted(graph, context_url(request))
     else:

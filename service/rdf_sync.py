@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 OBJECT, SCAN, ASSIGNMENT = "object", "scan", "assignment"
 
 #: A push the store could not take (down, slow, 5xx) is retried after 15 s, 30 s, 1 min, ...
-#: capped at an hour; after RETRY_LIMIT failures (about 6 h in all) it is a dead letter.
+#: capped at an hour; after RETRY_LIMIT failures (about 4 h in all) it is a dead letter.
 #: A graph the store refuses (4xx) is dead at once: the same graph would be refused again.
 RETRY_BASE_SECONDS = 15.0
 RETRY_CAP_SECONDS = 3600.0

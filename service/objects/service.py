@@ -21,7 +21,6 @@ from service.objects.repository import ObjectRepository, OutboxRepository
 from service.rdf_sync import OBJECT
 
 
-# What each kind of object is produced from: the buck -> mould -> moulding chain.
 class InvalidRecord(Invalid):
     type_slug, title = "invalid-record", "The record does not fit the collection's model"
 

@@ -144,6 +144,8 @@ class NotAcceptable(AppError):
 
 class QueryTimeout(AppError):
     status, type_slug, title = 504, "query-timeout", "The query took too long"
+    # our deadline passed before the store answered or cancelled: it may still be evaluating
+    store_still_working = False
 
 
 class FederatedQueryRefused(AppError):
@@ -202,8 +204,7 @@ def _timed_out(limits: QueryLimits, *, store_still_working: bool = False) -> Que
         "make it more selective or ask for fewer results",
         timeout_seconds=limits.timeout_seconds,
     )
-    # our deadline passed before the store answered or cancelled: it may still be evaluating
-    error.store_still_working = store_still_working  # type: ignore[attr-defined]
+    error.store_still_working = store_still_working
     return error
 
 
@@ -814,7 +815,7 @@ async def _answer(
             response = await _streamed(answer, media_type, headers, limits, deadline)
     except QueryTimeout as exc:
         slot.release()
-        if getattr(exc, "store_still_working", False):
+        if exc.store_still_working:
             _stop_runaway(request)
         raise
     except BaseException:

@@ -105,28 +105,21 @@ def from_manifold(manifold: Manifold, name: str, info: dict[str, Any] | None = N
 
 
 def shells(solid: Solid) -> list[Solid]:
-    """The closed surfaces of ``solid`` (faces connected through shared vertices), each its
-    own :class:`Solid` with only the vertices it uses. A sealed void is a shell of negative
-    volume; manifold3d 4's ``decompose`` keeps it inside its outer shell, so it takes this."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """The closed surfaces of ``solid`` (faces connected across shared edges), each its own
+    :class:`Solid`. A sealed void is a shell of negative volume; manifold3d 4's ``decompose``
+    keeps it inside its outer shell, so corners split with this instead."""
+    import trimesh
 
-    faces = np.asarray(solid.faces, dtype=np.int64)
-    n = len(solid.vertices)
-    rows = np.repeat(faces[:, 0], 2)
-    cols = faces[:, 1:].ravel()
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n))
-    count, label = connected_components(graph, directed=False)
-    result = []
-    for component in range(count):
-        picked = faces[label[faces[:, 0]] == component]
-        if not len(picked):
-            continue  # an unused vertex
-        used, local = np.unique(picked, return_inverse=True)
-        result.append(
-            Solid(solid.vertices[used], local.reshape(-1, 3), solid.name, dict(solid.info))
+    mesh = trimesh.Trimesh(solid.vertices, solid.faces, process=False)
+    return [
+        Solid(
+            np.asarray(part.vertices, dtype=np.float64),
+            np.asarray(part.faces, dtype=np.int64),
+            solid.name,
+            dict(solid.info),
         )
-    return result
+        for part in mesh.split(only_watertight=False)
+    ]
 
 
 class Unprintable(ValueError):
