@@ -26,7 +26,8 @@ def _serve(args: argparse.Namespace) -> int:
 
     from service.app import create_app
     from service.migrate import upgrade
-    from service.rdf.oxigraph import OxigraphProcess, StoreSupervisor
+    from service.rdf.embedded import EmbeddedStoreProcess
+    from service.rdf.supervisor import StoreSupervisor
 
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -34,8 +35,9 @@ def _serve(args: argparse.Namespace) -> int:
         upgrade(settings.database_url)
     triple_store = None
     if not settings.sparql_url:
-        # The embedded triple store: an Oxigraph server child, its data under data/oxigraph.
-        triple_store = OxigraphProcess(
+        # The embedded triple store: Oxigraph's engine in a child on a private Unix socket
+        # (oxigraph serve has no authentication), its data under data/oxigraph.
+        triple_store = EmbeddedStoreProcess(
             settings.oxigraph_dir,
             timeout_seconds=settings.sparql_timeout_seconds,
             union_default_graph=True,  # researchers query the whole collection by default

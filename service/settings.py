@@ -47,8 +47,9 @@ class Settings(BaseSettings):
     )
     sparql_url: str = Field(
         default="",
-        description="Oxigraph server (or a Fuseki dataset: prefix with 'fuseki+'); "
-        "empty: `heritage serve` starts an Oxigraph child with its data under data/oxigraph",
+        description="Oxigraph server (or a Fuseki dataset: prefix with 'fuseki+'), or "
+        "unix:/path/to/socket; empty: `heritage serve` starts its embedded store (Oxigraph's "
+        "engine on a private Unix socket) with its data under data/oxigraph",
     )
     sparql_timeout_seconds: float = Field(default=10.0, gt=0)
     sparql_max_rows: int = Field(default=10_000, ge=0, description="0: no limit")

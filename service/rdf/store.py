@@ -15,19 +15,18 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator, Iterable, Iterator
 from contextlib import asynccontextmanager, contextmanager
-from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, Self
-from urllib.parse import urlencode
 
 import httpx
 import rdflib
+
+from service.rdf.endpoints import FORM, StoreEndpoints, query_form
 
 N_TRIPLES = "application/n-triples"
 N_QUADS = "application/n-quads"
 TURTLE = "text/turtle"
 SPARQL_RESULTS_JSON = "application/sparql-results+json"
-FORM = "application/x-www-form-urlencoded"
 
 DEFAULT_TIMEOUT_SECONDS = 30.0
 CONNECT_TIMEOUT_SECONDS = 5.0
@@ -66,49 +65,6 @@ class StoreRejected(StoreError):
         super().__init__(f"HTTP {status_code}: {message}")
         self.status_code = status_code
         self.message = message
-
-
-@dataclass(frozen=True)
-class StoreEndpoints:
-    """Where a server takes queries, updates and Graph Store Protocol requests."""
-
-    query_url: str
-    update_url: str
-    gsp_url: str
-
-    @classmethod
-    def oxigraph(cls, base_url: str) -> StoreEndpoints:
-        """Endpoints of ``oxigraph serve`` at ``base_url``: ``/query``, ``/update``, ``/store``."""
-        base = base_url.rstrip("/")
-        return cls(f"{base}/query", f"{base}/update", f"{base}/store")
-
-    @classmethod
-    def fuseki(cls, dataset_url: str) -> StoreEndpoints:
-        """Endpoints of one Fuseki dataset, e.g. ``http://host:3030/heritage``."""
-        base = dataset_url.rstrip("/")
-        return cls(f"{base}/query", f"{base}/update", f"{base}/data")
-
-    @classmethod
-    def for_backend(cls, backend: str, url: str) -> StoreEndpoints:
-        """Endpoints of ``url`` laid out as ``backend``: ``"oxigraph"`` or ``"fuseki"``."""
-        if backend == "oxigraph":
-            return cls.oxigraph(url)
-        if backend == "fuseki":
-            return cls.fuseki(url)
-        raise ValueError(f"unknown triple store backend {backend!r}: use 'oxigraph' or 'fuseki'")
-
-
-def query_form(
-    sparql: str, default_graph_uris: Iterable[str] = (), named_graph_uris: Iterable[str] = ()
-) -> bytes:
-    """The ``application/x-www-form-urlencoded`` body of a SPARQL query request.
-
-    Always POST: a query of any length fits, and no proxy logs it in a URL.
-    """
-    fields = [("query", sparql)]
-    fields += [("default-graph-uri", uri) for uri in default_graph_uris]
-    fields += [("named-graph-uri", uri) for uri in named_graph_uris]
-    return urlencode(fields).encode()
 
 
 def _message(text: str) -> str:
@@ -167,6 +123,8 @@ class TripleStore:
         Size of the connection pool.
     auth
         Credentials for a server that wants them (Fuseki with a password), as ``httpx`` takes.
+    socket_path
+        A Unix socket every request goes through (the embedded store), instead of TCP.
 
     Examples
     --------
@@ -185,8 +143,9 @@ class TripleStore:
         timeout_seconds: float | None = DEFAULT_TIMEOUT_SECONDS,
         max_connections: int = 16,
         auth: httpx.Auth | tuple[str, str] | None = None,
+        socket_path: str | None = None,
     ) -> None:
-        self.endpoints = StoreEndpoints(query_url, update_url, gsp_url)
+        self.endpoints = StoreEndpoints(query_url, update_url, gsp_url, socket_path)
         self.timeout_seconds = timeout_seconds
         self.max_connections = max_connections
         self._auth = auth
@@ -197,15 +156,27 @@ class TripleStore:
             ),
             headers=DEFAULT_HEADERS,
             auth=auth,
+            transport=httpx.HTTPTransport(uds=socket_path) if socket_path else None,
         )
         self._async_store: AsyncTripleStore | None = None
         self.bulk_load_without_transaction = False  # the server takes ?no_transaction
 
     @classmethod
+    def _at(cls, endpoints: StoreEndpoints, **options: Any) -> Self:
+        return cls(
+            endpoints.query_url,
+            endpoints.update_url,
+            endpoints.gsp_url,
+            socket_path=endpoints.socket_path,
+            **options,
+        )
+
+    @classmethod
     def for_oxigraph(cls, base_url: str, **options: Any) -> Self:
-        """A client of ``oxigraph serve`` listening at ``base_url``."""
+        """A client of ``oxigraph serve`` or the embedded store at ``base_url`` (an HTTP URL or
+        ``unix:/path/to/store.sock``)."""
         endpoints = StoreEndpoints.oxigraph(base_url)
-        store = cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        store = cls._at(endpoints, **options)
         store.bulk_load_without_transaction = True
         return store
 
@@ -213,13 +184,13 @@ class TripleStore:
     def for_fuseki(cls, dataset_url: str, **options: Any) -> Self:
         """A client of one Fuseki dataset (``/query``, ``/update``, ``/data``)."""
         endpoints = StoreEndpoints.fuseki(dataset_url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        return cls._at(endpoints, **options)
 
     @classmethod
     def for_server(cls, url: str, backend: str = "oxigraph", **options: Any) -> Self:
         """A client of ``url``, an Oxigraph base URL or a Fuseki dataset URL (``backend``)."""
         endpoints = StoreEndpoints.for_backend(backend, url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        return cls._at(endpoints, **options)
 
     @property
     def async_store(self) -> AsyncTripleStore:
@@ -235,6 +206,7 @@ class TripleStore:
                 timeout_seconds=self.timeout_seconds,
                 max_connections=self.max_connections,
                 auth=self._auth,
+                socket_path=self.endpoints.socket_path,
             )
         return self._async_store
 
@@ -479,8 +451,9 @@ class AsyncTripleStore:
         timeout_seconds: float | None = DEFAULT_TIMEOUT_SECONDS,
         max_connections: int = 16,
         auth: httpx.Auth | tuple[str, str] | None = None,
+        socket_path: str | None = None,
     ) -> None:
-        self.endpoints = StoreEndpoints(query_url, update_url, gsp_url)
+        self.endpoints = StoreEndpoints(query_url, update_url, gsp_url, socket_path)
         self._client = httpx.AsyncClient(
             timeout=_timeout(timeout_seconds),
             limits=httpx.Limits(
@@ -488,25 +461,36 @@ class AsyncTripleStore:
             ),
             headers=DEFAULT_HEADERS,
             auth=auth,
+            transport=httpx.AsyncHTTPTransport(uds=socket_path) if socket_path else None,
+        )
+
+    @classmethod
+    def _at(cls, endpoints: StoreEndpoints, **options: Any) -> Self:
+        return cls(
+            endpoints.query_url,
+            endpoints.update_url,
+            endpoints.gsp_url,
+            socket_path=endpoints.socket_path,
+            **options,
         )
 
     @classmethod
     def for_oxigraph(cls, base_url: str, **options: Any) -> Self:
         """A client of ``oxigraph serve`` listening at ``base_url``."""
         endpoints = StoreEndpoints.oxigraph(base_url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        return cls._at(endpoints, **options)
 
     @classmethod
     def for_fuseki(cls, dataset_url: str, **options: Any) -> Self:
         """A client of one Fuseki dataset (``/query``, ``/update``, ``/data``)."""
         endpoints = StoreEndpoints.fuseki(dataset_url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        return cls._at(endpoints, **options)
 
     @classmethod
     def for_server(cls, url: str, backend: str = "oxigraph", **options: Any) -> Self:
         """A client of ``url``, an Oxigraph base URL or a Fuseki dataset URL (``backend``)."""
         endpoints = StoreEndpoints.for_backend(backend, url)
-        return cls(endpoints.query_url, endpoints.update_url, endpoints.gsp_url, **options)
+        return cls._at(endpoints, **options)
 
     async def open_query(
         self,

@@ -1,0 +1,413 @@
+"""The embedded triple store of ``heritage serve``: Oxigraph's engine (pyoxigraph) behind the
+part of ``oxigraph serve``'s HTTP API the service uses, on a Unix socket.
+
+Why not ``oxigraph serve`` itself: it has no authentication, so on a shared machine anyone
+who reaches its loopback port can write into the collection's graphs, and what they write
+shows on the public ``/sparql``. A Unix socket in a directory of mode 0700 is reachable by the
+service's own user only, and there is no TCP port at all.
+
+Run as ``python -m service.rdf.store_server --socket PATH [--location DIR]``. Endpoints:
+
+- ``/query`` (GET, POST form or ``application/sparql-query``): SELECT/ASK answers as SPARQL
+  JSON, XML, CSV or TSV; CONSTRUCT/DESCRIBE as any RDF format Oxigraph writes. Answers are
+  streamed; a client that goes away stops the evaluation at its next row.
+- ``/update`` (POST form or ``application/sparql-update``): one transaction.
+- ``/store`` (Graph Store Protocol, ``?graph=IRI``): GET, PUT (replace in one transaction),
+  POST (add; without ``graph``, N-Quads or TriG name their own graphs), DELETE.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import os
+import socket
+import stat
+import threading
+import time
+from collections.abc import AsyncIterator, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qsl
+
+import pyoxigraph as ox
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import PlainTextResponse, Response, StreamingResponse
+from starlette.routing import Route
+
+CHUNKS_IN_FLIGHT = 16  # written ahead of a slow reader; bounds the memory of one answer
+PUT_TIMEOUT = 1.0  # how often a blocked writer looks whether its reader went away
+
+
+class Cancelled(Exception):
+    """The reader went away or the deadline passed: stop evaluating."""
+
+
+@dataclass(frozen=True)
+class ServerOptions:
+    union_default_graph: bool = False
+    timeout_seconds: float | None = None
+
+
+# -- requests -------------------------------------------------------------------------------
+
+
+def _media_type(header: str | None) -> str:
+    return (header or "").split(";", 1)[0].strip().lower()
+
+
+async def _operation(request: Request, field: str, direct_type: str) -> dict[str, list[str]]:
+    """The fields of a protocol request: from the URL, a form body, or a direct body."""
+    fields: dict[str, list[str]] = {}
+    for key, value in request.query_params.multi_items():
+        fields.setdefault(key, []).append(value)
+    if request.method == "POST":
+        body = (await request.body()).decode("utf-8")
+        kind = _media_type(request.headers.get("content-type"))
+        if kind == direct_type:
+            fields[field] = [body]
+        else:
+            for key, value in parse_qsl(body, keep_blank_values=True):
+                fields.setdefault(key, []).append(value)
+    return fields
+
+
+def _accepted(header: str | None) -> list[str]:
+    """Media types of an ``Accept`` header, most wanted first (q=0 dropped)."""
+    ranked: list[tuple[float, int, str]] = []
+    for position, item in enumerate((header or "*/*").split(",")):
+        media_type, *parameters = (part.strip() for part in item.split(";"))
+        weight = 1.0
+        for parameter in parameters:
+            name, _, value = parameter.partition("=")
+            if name.strip() == "q":
+                with contextlib.suppress(ValueError):
+                    weight = float(value)
+        if media_type and weight > 0:
+            ranked.append((-weight, position, media_type.lower()))
+    return [media_type for _, _, media_type in sorted(ranked)]
+
+
+def _negotiate(header: str | None, parse: Any, default: Any) -> Any | None:
+    for media_type in _accepted(header):
+        if media_type in ("*/*", "application/*", "text/*"):
+            return default
+        with contextlib.suppress(ValueError):
+            found = parse(media_type)
+            if found is not None:
+                return found
+    return None
+
+
+def _graph(fields: dict[str, list[str]]) -> ox.NamedNode | ox.DefaultGraph:
+    if "default" in fields:
+        return ox.DefaultGraph()
+    graphs = fields.get("graph") or []
+    if len(graphs) != 1:
+        raise ValueError("give exactly one ?graph=IRI (or ?default)")
+    return ox.NamedNode(graphs[0])
+
+
+def _text(status: int, message: str) -> PlainTextResponse:
+    return PlainTextResponse(message, status_code=status)
+
+
+# -- streamed answers ------------------------------------------------------------------------
+
+
+class _Pipe:
+    """Bytes from the evaluating thread to the event loop, a few chunks ahead at most.
+
+    The thread's writes fail (`Cancelled`) once the reader has gone or the deadline passed,
+    which ends the evaluation: pyoxigraph evaluates lazily, row by row, as it serialises.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, deadline: float | None) -> None:
+        self._loop = loop
+        self._queue: asyncio.Queue[bytes | BaseException | None] = asyncio.Queue(
+            CHUNKS_IN_FLIGHT
+        )
+        self._deadline = deadline
+        self.cancelled = threading.Event()
+        self.media_type = "application/octet-stream"  # set by the writer before it writes
+
+    # the writer side (any thread) -- a binary file object for pyoxigraph's serialisers
+    def write(self, data: bytes) -> int:
+        self._put(bytes(data))
+        return len(data)
+
+    def flush(self) -> None:
+        pass
+
+    def finish(self, outcome: BaseException | None = None) -> None:
+        with contextlib.suppress(Cancelled):
+            self._put(outcome)
+
+    def _put(self, item: bytes | BaseException | None) -> None:
+        future = asyncio.run_coroutine_threadsafe(self._queue.put(item), self._loop)
+        while True:
+            if self.cancelled.is_set():
+                future.cancel()
+                raise Cancelled("the reader went away")
+            if self._deadline is not None and time.monotonic() > self._deadline:
+                future.cancel()
+                raise Cancelled("past the query deadline")
+            try:
+                future.result(PUT_TIMEOUT)
+                return
+            except TimeoutError:
+                continue
+
+    # the reader side (the event loop)
+    async def get(self) -> bytes | BaseException | None:
+        return await self._queue.get()
+
+
+async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
+    """Run ``produce(pipe)`` in a thread and stream what it writes.
+
+    The status is chosen once the first bytes (or the end, or an error) arrive, so a query
+    that fails before its first row still gets its 4xx.
+    """
+    loop = asyncio.get_running_loop()
+    deadline = time.monotonic() + timeout_seconds if timeout_seconds else None
+    pipe = _Pipe(loop, deadline)
+
+    def run() -> None:
+        try:
+            produce(pipe)
+        except Cancelled:
+            return
+        except BaseException as exc:  # handed to the reader, who answers with it
+            pipe.finish(exc)
+            return
+        pipe.finish()
+
+    threading.Thread(target=run, name="store-query", daemon=True).start()
+    try:
+        first = await asyncio.wait_for(pipe.get(), timeout_seconds)
+    except TimeoutError:
+        pipe.cancelled.set()
+        return _text(503, f"query timed out after {timeout_seconds} s")
+    if isinstance(first, BaseException):
+        return _failure(first)
+
+    async def body() -> AsyncIterator[bytes]:
+        try:
+            item: bytes | BaseException | None = first
+            while isinstance(item, bytes):
+                yield item
+                item = await pipe.get()
+        finally:
+            pipe.cancelled.set()
+
+    return StreamingResponse(body(), media_type=pipe.media_type)
+
+
+def _failure(exc: BaseException) -> PlainTextResponse:
+    if isinstance(exc, NotAcceptable):
+        return _text(406, str(exc))
+    if isinstance(exc, SyntaxError | ValueError):
+        return _text(400, str(exc))
+    return _text(500, f"{type(exc).__name__}: {exc}")
+
+
+# -- endpoints -------------------------------------------------------------------------------
+
+
+def _results_format(results: Any, accept: str | None) -> Any:
+    if isinstance(results, ox.QueryTriples):
+        return _negotiate(accept, ox.RdfFormat.from_media_type, ox.RdfFormat.N_TRIPLES)
+    return _negotiate(accept, ox.QueryResultsFormat.from_media_type, ox.QueryResultsFormat.JSON)
+
+
+class NotAcceptable(ValueError):
+    """No format of the client's ``Accept`` can carry this kind of answer."""
+
+
+async def query_endpoint(request: Request) -> Response:
+    store: ox.Store = request.app.state.store
+    options: ServerOptions = request.app.state.options
+    fields = await _operation(request, "query", "application/sparql-query")
+    queries = fields.get("query") or []
+    if len(queries) != 1:
+        return _text(400, "give exactly one query")
+    arguments: dict[str, Any] = {}
+    try:
+        if fields.get("default-graph-uri"):
+            arguments["default_graph"] = [ox.NamedNode(g) for g in fields["default-graph-uri"]]
+        elif options.union_default_graph or "union-default-graph" in fields:
+            arguments["use_default_graph_as_union"] = True
+        if fields.get("named-graph-uri"):
+            arguments["named_graphs"] = [ox.NamedNode(g) for g in fields["named-graph-uri"]]
+    except ValueError as exc:
+        return _failure(exc)
+    accept = request.headers.get("accept")
+
+    def produce(pipe: _Pipe) -> None:
+        # pyoxigraph's results belong to the thread that made them: query and write here.
+        results = store.query(queries[0], **arguments)
+        answer_format = _results_format(results, accept)
+        if answer_format is None:
+            raise NotAcceptable(f"no acceptable format among {accept!r}")
+        pipe.media_type = answer_format.media_type
+        results.serialize(pipe, answer_format)
+
+    return await _streamed(produce, options.timeout_seconds)
+
+
+async def update_endpoint(request: Request) -> Response:
+    if request.method != "POST":
+        return _text(405, "updates are POSTed")
+    store: ox.Store = request.app.state.store
+    fields = await _operation(request, "update", "application/sparql-update")
+    updates = fields.get("update") or []
+    if len(updates) != 1:
+        return _text(400, "give exactly one update")
+    try:
+        await asyncio.to_thread(store.update, updates[0])
+    except (SyntaxError, ValueError, OSError) as exc:
+        return _failure(exc)
+    return Response(status_code=204)
+
+
+def _parse(body: bytes, content_type: str | None) -> tuple[list[Any], bool]:
+    """(triples or quads, whether they are quads) of a request body."""
+    rdf_format = ox.RdfFormat.from_media_type(_media_type(content_type) or "")
+    if rdf_format is None:
+        raise ValueError(f"unsupported content type {content_type!r}")
+    return list(ox.parse(body, rdf_format)), rdf_format.supports_datasets
+
+
+def _triples(items: Iterable[Any]) -> list[ox.Triple]:
+    return [item.triple if isinstance(item, ox.Quad) else item for item in items]
+
+
+def _replace(store: ox.Store, graph: ox.NamedNode, triples: list[ox.Triple]) -> None:
+    """The graph's content replaced in one update, hence one transaction: readers see the
+    old graph or the new one."""
+    data = ox.serialize(triples, format=ox.RdfFormat.N_TRIPLES) or b""
+    store.update(
+        f"DROP SILENT GRAPH {graph} ; CREATE SILENT GRAPH {graph} ; "
+        f"INSERT DATA {{ GRAPH {graph} {{ {data.decode('utf-8')} }} }}"
+    )
+
+
+async def store_endpoint(request: Request) -> Response:
+    store: ox.Store = request.app.state.store
+    fields = {key: request.query_params.getlist(key) for key in request.query_params}
+    try:
+        if request.method == "POST" and "graph" not in fields and "default" not in fields:
+            items, are_quads = _parse(await request.body(), request.headers.get("content-type"))
+            quads = items if are_quads else [ox.Quad(*t, ox.DefaultGraph()) for t in items]
+            add = store.bulk_extend if "no_transaction" in fields else store.extend
+            await asyncio.to_thread(add, quads)
+            return Response(status_code=204)
+        graph = _graph(fields)
+        if request.method == "GET":
+            return await _get_graph(store, graph, request.headers.get("accept"))
+        if request.method == "DELETE":
+            if isinstance(graph, ox.NamedNode) and not store.contains_named_graph(graph):
+                return _text(404, f"no graph {graph}")
+            await asyncio.to_thread(store.remove_graph, graph)
+            return Response(status_code=204)
+        items, _ = _parse(await request.body(), request.headers.get("content-type"))
+        triples = _triples(items)
+        if request.method == "PUT":
+            if not isinstance(graph, ox.NamedNode):
+                return _text(400, "PUT replaces a named graph: give ?graph=IRI")
+            existed = store.contains_named_graph(graph)
+            await asyncio.to_thread(_replace, store, graph, triples)
+            return Response(status_code=204 if existed else 201)
+        if request.method == "POST":
+            await asyncio.to_thread(store.extend, [ox.Quad(*t, graph) for t in triples])
+            return Response(status_code=204)
+    except (SyntaxError, ValueError, OSError) as exc:
+        return _failure(exc)
+    return _text(405, f"{request.method} is not a Graph Store Protocol method here")
+
+
+async def _get_graph(
+    store: ox.Store, graph: ox.NamedNode | ox.DefaultGraph, accept: str | None
+) -> Response:
+    if isinstance(graph, ox.NamedNode) and not store.contains_named_graph(graph):
+        return _text(404, f"no graph {graph}")
+    rdf_format = _negotiate(accept, ox.RdfFormat.from_media_type, ox.RdfFormat.N_TRIPLES)
+    if rdf_format is None or rdf_format.supports_datasets:
+        return _text(406, f"no acceptable graph format among {accept!r}")
+
+    def serialised() -> bytes:
+        quads = store.quads_for_pattern(None, None, None, graph)
+        return ox.serialize(_triples(quads), format=rdf_format) or b""
+
+    return Response(await asyncio.to_thread(serialised), media_type=rdf_format.media_type)
+
+
+def create_store_app(store: ox.Store, options: ServerOptions | None = None) -> Starlette:
+    """The ASGI app over ``store``."""
+    app = Starlette(
+        routes=[
+            Route("/query", query_endpoint, methods=["GET", "POST"]),
+            Route("/update", update_endpoint, methods=["POST"]),
+            Route("/store", store_endpoint, methods=["GET", "PUT", "POST", "DELETE"]),
+        ]
+    )
+    app.state.store = store
+    app.state.options = options or ServerOptions()
+    return app
+
+
+# -- the program -----------------------------------------------------------------------------
+
+
+def bind_private_socket(path: Path) -> socket.socket:
+    """A listening Unix socket at ``path``, in a directory nobody else may enter.
+
+    Raises
+    ------
+    PermissionError
+        When the directory is open to its group or others: the socket would be too.
+    """
+    mode = stat.S_IMODE(path.parent.stat().st_mode)
+    if mode & 0o077:
+        raise PermissionError(
+            f"{path.parent} has mode {mode:o}: the store's socket needs a directory only its "
+            "owner may enter (0700)"
+        )
+    with contextlib.suppress(FileNotFoundError):
+        path.unlink()  # left by a killed predecessor
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    previous = os.umask(0o177)  # the socket is created 0600, never wider
+    try:
+        listener.bind(str(path))
+    finally:
+        os.umask(previous)
+    listener.listen(128)
+    return listener
+
+
+def main(argv: list[str] | None = None) -> int:
+    import uvicorn
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--socket", type=Path, required=True, help="the Unix socket to bind")
+    parser.add_argument("--location", type=Path, help="database directory (default: memory)")
+    parser.add_argument("--union-default-graph", action="store_true")
+    parser.add_argument("--timeout-s", type=float, help="stop answering a query after this")
+    args = parser.parse_args(argv)
+    store = ox.Store(str(args.location)) if args.location else ox.Store()
+    app = create_store_app(store, ServerOptions(args.union_default_graph, args.timeout_s))
+    listener = bind_private_socket(args.socket)
+    print(f"Listening for requests at unix:{args.socket}", flush=True)
+    uvicorn.run(
+        app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off"
+    )
+    store.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
