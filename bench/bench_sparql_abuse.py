@@ -23,6 +23,8 @@ import httpx
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
+from service.rdf import TripleStore  # noqa: E402
+from service.rdf.endpoints import socket_url  # noqa: E402
 from tests.support.serve import Serve, cpu_seconds, store_pid, wait_for  # noqa: E402
 
 EX = "https://heritage.example/"
@@ -37,8 +39,9 @@ def _rss_mb(pid: int) -> float:
 
 
 def _store_url(data: Path) -> str:
+    """The embedded store's address, read off its command line (``--socket PATH``)."""
     argv = Path(f"/proc/{store_pid(data)}/cmdline").read_bytes().split(b"\0")
-    return "http://" + argv[argv.index(b"--bind") + 1].decode()
+    return socket_url(argv[argv.index(b"--socket") + 1].decode())
 
 
 def attacks(listener_url: str) -> list[tuple[str, str, dict[str, object]]]:
@@ -94,12 +97,9 @@ def main() -> None:
             HERITAGE_SPARQL_TIMEOUT_SECONDS=str(args.timeout),
         )
         try:
-            store = _store_url(data)
             triples = "".join(f'<{EX}s{i}> <{EX}p> "{i}" .\n' for i in range(args.triples))
-            httpx.put(
-                f"{store}/store", params={"graph": f"{EX}g"}, content=triples.encode(),
-                headers={"Content-Type": "application/n-triples"}, timeout=30,
-            ).raise_for_status()  # fmt: skip
+            with TripleStore.for_oxigraph(_store_url(data), timeout_seconds=60) as store:
+                store.put_graph(f"{EX}g", triples.encode())
             time.sleep(1.0)
             start_rss = _rss_mb(store_pid(data))
             rows = []

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from service.rdf_sync import GraphSync
 
 log = logging.getLogger("heritage")
+STORE_DEADLINE_SLACK_SECONDS = 5.0
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -39,7 +40,9 @@ def _serve(args: argparse.Namespace) -> int:
         # (oxigraph serve has no authentication), its data under data/oxigraph.
         triple_store = EmbeddedStoreProcess(
             settings.oxigraph_dir,
-            timeout_seconds=settings.sparql_timeout_seconds,
+            # /sparql's deadline decides (a 504, and closing the answer stops the store's
+            # work); the store's own is the backstop for other clients
+            timeout_seconds=settings.sparql_timeout_seconds + STORE_DEADLINE_SLACK_SECONDS,
             union_default_graph=True,  # researchers query the whole collection by default
         )
         triple_store.start()

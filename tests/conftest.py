@@ -28,7 +28,7 @@ from service.db import Base, make_engine
 from service.keys.models import Role
 from service.keys.service import KeyService
 from service.migrate import upgrade
-from service.rdf.oxigraph import OxigraphProcess
+from service.rdf import EmbeddedStoreProcess, OxigraphProcess, StoreChild
 from service.settings import Settings
 from tests.support.serve import REPO_ROOT, wait_for  # noqa: F401  (re-exported for tests)
 
@@ -83,9 +83,12 @@ def stack(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Stack]:
     data_dir = tmp_path_factory.mktemp(f"data-{request.param}")
-    triple_store = OxigraphProcess(
-        data_dir / "oxigraph", timeout_seconds=10, union_default_graph=True
+    # the embedded stack runs the store `heritage serve` embeds; the scaled one stands for
+    # docker-compose, where Oxigraph's own server holds the data
+    store_kind: type[StoreChild] = (
+        EmbeddedStoreProcess if request.param == "embedded" else OxigraphProcess
     )
+    triple_store = store_kind(data_dir / "oxigraph", timeout_seconds=15, union_default_graph=True)
     triple_store.start()
     request.addfinalizer(triple_store.stop)
     env = {

@@ -114,7 +114,7 @@ class StoreChild(ABC):
         """How many times `start` may try (a picked TCP port can be taken meanwhile)."""
         return 1
 
-    def _before_spawn(self) -> None:
+    def _before_spawn(self) -> None:  # noqa: B027  (a hook: most subclasses need none)
         """Choose the address of this attempt."""
 
     def _ready(self, answering_for_seconds: float) -> bool:
@@ -124,7 +124,7 @@ class StoreChild(ABC):
     def _retry_after_failure(self) -> bool:
         return False
 
-    def _after_stop(self) -> None:
+    def _after_stop(self) -> None:  # noqa: B027  (a hook: most subclasses need none)
         """Release what `_before_spawn` took (called once, by `stop`)."""
 
     # -- life cycle -------------------------------------------------------------------------
@@ -174,7 +174,7 @@ class StoreChild(ABC):
             self._log = None
         return self.start()
 
-    def _keep_address(self) -> None:
+    def _keep_address(self) -> None:  # noqa: B027  (a hook: most subclasses need none)
         """Make the next `start` reuse this address."""
 
     def stop(self, grace_seconds: float = 10.0) -> int | None:

@@ -29,7 +29,7 @@ import time
 from collections.abc import AsyncIterator, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 from urllib.parse import parse_qsl
 
 import pyoxigraph as ox
@@ -44,6 +44,10 @@ PUT_TIMEOUT = 1.0  # how often a blocked writer looks whether its reader went aw
 
 class Cancelled(Exception):
     """The reader went away or the deadline passed: stop evaluating."""
+
+
+class AnswerCut(Exception):
+    """An answer stopped before its end; raised into the server to abort the transfer."""
 
 
 @dataclass(frozen=True)
@@ -127,9 +131,7 @@ class _Pipe:
 
     def __init__(self, loop: asyncio.AbstractEventLoop, deadline: float | None) -> None:
         self._loop = loop
-        self._queue: asyncio.Queue[bytes | BaseException | None] = asyncio.Queue(
-            CHUNKS_IN_FLIGHT
-        )
+        self._queue: asyncio.Queue[bytes | BaseException | None] = asyncio.Queue(CHUNKS_IN_FLIGHT)
         self._deadline = deadline
         self.cancelled = threading.Event()
         self.media_type = "application/octet-stream"  # set by the writer before it writes
@@ -143,16 +145,21 @@ class _Pipe:
         pass
 
     def finish(self, outcome: BaseException | None = None) -> None:
+        """The end of the answer, or what stopped it (past the deadline too)."""
         with contextlib.suppress(Cancelled):
-            self._put(outcome)
+            self._put(outcome, past_deadline=True)
 
-    def _put(self, item: bytes | BaseException | None) -> None:
+    def _put(self, item: bytes | BaseException | None, past_deadline: bool = False) -> None:
         future = asyncio.run_coroutine_threadsafe(self._queue.put(item), self._loop)
         while True:
             if self.cancelled.is_set():
                 future.cancel()
                 raise Cancelled("the reader went away")
-            if self._deadline is not None and time.monotonic() > self._deadline:
+            if (
+                not past_deadline
+                and self._deadline is not None
+                and time.monotonic() > self._deadline
+            ):
                 future.cancel()
                 raise Cancelled("past the query deadline")
             try:
@@ -179,7 +186,8 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
     def run() -> None:
         try:
             produce(pipe)
-        except Cancelled:
+        except Cancelled as exc:
+            pipe.finish(exc)  # ignored when the reader has gone
             return
         except BaseException as exc:  # handed to the reader, who answers with it
             pipe.finish(exc)
@@ -203,6 +211,10 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
                 item = await pipe.get()
         finally:
             pipe.cancelled.set()
+        if item is not None:
+            # Cut short (the deadline, a failure mid-way): abort the transfer, so the client
+            # sees an incomplete answer as an error, never as a complete shorter one.
+            raise AnswerCut(str(item)) from item
 
     return StreamingResponse(body(), media_type=pipe.media_type)
 
@@ -254,7 +266,7 @@ async def query_endpoint(request: Request) -> Response:
         if answer_format is None:
             raise NotAcceptable(f"no acceptable format among {accept!r}")
         pipe.media_type = answer_format.media_type
-        results.serialize(pipe, answer_format)
+        results.serialize(cast(IO[bytes], pipe), answer_format)
 
     return await _streamed(produce, options.timeout_seconds)
 
@@ -286,6 +298,10 @@ def _triples(items: Iterable[Any]) -> list[ox.Triple]:
     return [item.triple if isinstance(item, ox.Quad) else item for item in items]
 
 
+def _in(triple: ox.Triple, graph: ox.NamedNode | ox.DefaultGraph) -> ox.Quad:
+    return ox.Quad(triple.subject, triple.predicate, triple.object, graph)
+
+
 def _replace(store: ox.Store, graph: ox.NamedNode, triples: list[ox.Triple]) -> None:
     """The graph's content replaced in one update, hence one transaction: readers see the
     old graph or the new one."""
@@ -302,7 +318,7 @@ async def store_endpoint(request: Request) -> Response:
     try:
         if request.method == "POST" and "graph" not in fields and "default" not in fields:
             items, are_quads = _parse(await request.body(), request.headers.get("content-type"))
-            quads = items if are_quads else [ox.Quad(*t, ox.DefaultGraph()) for t in items]
+            quads = items if are_quads else [_in(t, ox.DefaultGraph()) for t in items]
             add = store.bulk_extend if "no_transaction" in fields else store.extend
             await asyncio.to_thread(add, quads)
             return Response(status_code=204)
@@ -323,7 +339,7 @@ async def store_endpoint(request: Request) -> Response:
             await asyncio.to_thread(_replace, store, graph, triples)
             return Response(status_code=204 if existed else 201)
         if request.method == "POST":
-            await asyncio.to_thread(store.extend, [ox.Quad(*t, graph) for t in triples])
+            await asyncio.to_thread(store.extend, [_in(t, graph) for t in triples])
             return Response(status_code=204)
     except (SyntaxError, ValueError, OSError) as exc:
         return _failure(exc)
@@ -402,9 +418,7 @@ def main(argv: list[str] | None = None) -> int:
     app = create_store_app(store, ServerOptions(args.union_default_graph, args.timeout_s))
     listener = bind_private_socket(args.socket)
     print(f"Listening for requests at unix:{args.socket}", flush=True)
-    uvicorn.run(
-        app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off"
-    )
+    uvicorn.run(app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off")
     store.flush()
     return 0
 

@@ -1,5 +1,5 @@
-"""Fixtures: a real ``oxigraph serve`` per session, seeded with object graphs, and the
-``/sparql`` router on a minimal app served by a real uvicorn in a background thread."""
+"""Fixtures: a real store server of each kind (the embedded one, ``oxigraph serve``), seeded
+with object graphs, and the ``/sparql`` router on a minimal app served by a real uvicorn in a background thread."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import uvicorn
 from fastapi import FastAPI
 
 from service.errors import install_problem_handlers
-from service.rdf import OxigraphProcess, TripleStore
+from service.rdf import EmbeddedStoreProcess, OxigraphProcess, StoreChild, TripleStore
 from service.sparql.routes import router as sparql_router
 
 EX = "https://heritage.example/"
@@ -55,17 +55,27 @@ def free_port() -> int:
         return port
 
 
-@pytest.fixture(scope="session")
-def oxigraph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[OxigraphProcess]:
-    """One real Oxigraph for the session; a query without GRAPH sees every graph."""
-    location = tmp_path_factory.mktemp("oxigraph") / "db"
-    with OxigraphProcess(location, timeout_seconds=30, union_default_graph=True) as process:
+STORE_SERVERS: dict[str, type[StoreChild]] = {
+    "embedded": EmbeddedStoreProcess,  # what `heritage serve` runs
+    "oxigraph": OxigraphProcess,  # what docker-compose runs
+}
+
+
+@pytest.fixture(scope="session", params=list(STORE_SERVERS))
+def store_server(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[StoreChild]:
+    """One real store server of each kind for the session; a query without GRAPH sees every
+    graph. Every test on it runs against both."""
+    location = tmp_path_factory.mktemp(request.param) / "db"
+    server = STORE_SERVERS[request.param](location, timeout_seconds=30, union_default_graph=True)
+    with server as process:
         yield process
 
 
 @pytest.fixture(scope="session")
-def store(oxigraph: OxigraphProcess) -> Iterator[TripleStore]:
-    with TripleStore.for_oxigraph(oxigraph.url) as triple_store:
+def store(store_server: StoreChild) -> Iterator[TripleStore]:
+    with TripleStore.for_oxigraph(store_server.url) as triple_store:
         yield triple_store
 
 
@@ -131,9 +141,9 @@ def serve(store_url: str | None, **settings: Any) -> Iterator[LiveServer]:
 
 
 @pytest.fixture(scope="session")
-def sparql_server(seeded: TripleStore, oxigraph: OxigraphProcess) -> Iterator[LiveServer]:
+def sparql_server(seeded: TripleStore, store_server: StoreChild) -> Iterator[LiveServer]:
     """``/sparql`` in front of the seeded store, with the default limits."""
-    with serve(oxigraph.url) as live:
+    with serve(store_server.url) as live:
         yield live
 
 

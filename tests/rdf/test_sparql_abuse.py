@@ -5,6 +5,7 @@ their share of queries at once."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import socket
 import threading
 from collections.abc import Iterator
@@ -12,7 +13,7 @@ from collections.abc import Iterator
 import httpx
 import pytest
 
-from service.rdf import OxigraphProcess
+from service.rdf import OxigraphProcess, StoreChild, StoreError, TripleStore
 from service.sparql.gate import QueryGate, TooManyQueries
 from service.sparql.lexer import keywords, nesting_depth, reaches_out
 from tests.rdf.conftest import LiveServer, serve
@@ -88,7 +89,7 @@ def test_the_lexer_tells_the_keyword_from_strings_iris_names_and_comments() -> N
 
 
 def test_service_is_refused_and_no_request_leaves(
-    sparql_server: LiveServer, listener: Listener, oxigraph: OxigraphProcess
+    sparql_server: LiveServer, listener: Listener, store_server: StoreChild
 ) -> None:
     for query in federated(listener.url):
         answer = httpx.post(sparql_server.sparql_url, data={"query": query}, timeout=10)
@@ -96,8 +97,11 @@ def test_service_is_refused_and_no_request_leaves(
         assert "SERVICE" in body["detail"], query
     assert listener.connections == 0
     # the store itself, asked directly, does contact it: the refusal is what protects it
-    direct = f"{oxigraph.url}/query"
-    httpx.post(direct, data={"query": federated(listener.url)[0]}, timeout=10)
+    with (
+        TripleStore.for_oxigraph(store_server.url, timeout_seconds=10) as direct,
+        contextlib.suppress(StoreError),
+    ):
+        direct.query(federated(listener.url)[0])
     assert listener.connections >= 1
     # a query that only mentions the word runs
     mention = 'SELECT * WHERE { ?s ?p "SERVICE" } LIMIT 1'
@@ -156,13 +160,13 @@ def test_past_the_per_client_cap_is_429_and_slots_come_back(
 
 
 def test_deep_nesting_is_refused_before_it_reaches_the_store(
-    sparql_server: LiveServer, oxigraph: OxigraphProcess
+    sparql_server: LiveServer, store_server: StoreChild
 ) -> None:
     """1,000 nested groups kill Oxigraph 0.5.13 (stack overflow): never send it one."""
     deep = "SELECT * WHERE " + "{ " * 1000 + "?s ?p ?o " + "} " * 1000
     body = problem(httpx.post(sparql_server.sparql_url, data={"query": deep}), 400, "invalid-query")
     assert body["depth"] == 1000 and body["max_depth"] == 64
-    assert oxigraph.running
+    assert store_server.running
     brackets_in_a_string = 'SELECT * WHERE { ?s ?p "' + "{" * 1000 + '" }'
     assert nesting_depth(brackets_in_a_string) == 1
     fine = "SELECT * WHERE " + "{ " * 20 + "?s ?p ?o " + "} " * 20 + " LIMIT 1"

@@ -18,6 +18,7 @@ from service.rdf import (
     AsyncTripleStore,
     OxigraphProcess,
     OxigraphStartError,
+    StoreChild,
     StoreEndpoints,
     StoreRejected,
     StoreTimeout,
@@ -259,9 +260,9 @@ def test_5xx_means_unavailable_and_4xx_rejected() -> None:
 # -- async ----------------------------------------------------------------------------------
 
 
-def test_async_store_queries(seeded: TripleStore, oxigraph: OxigraphProcess) -> None:
+def test_async_store_queries(seeded: TripleStore, store_server: StoreChild) -> None:
     async def run() -> tuple[int, bool, bytes, bool]:
-        store = AsyncTripleStore.for_oxigraph(oxigraph.url)
+        store = AsyncTripleStore.for_oxigraph(store_server.url)
         try:
             rows = await store.select(
                 "PREFIX ex: <https://heritage.example/> SELECT ?o WHERE { ?o a ex:Object }"
@@ -288,8 +289,8 @@ def test_async_store_maps_errors_like_the_sync_one() -> None:
         asyncio.run(run(AsyncTripleStore.for_oxigraph(f"http://127.0.0.1:{free_port()}")))
 
 
-def test_the_sync_store_lends_an_async_twin(oxigraph: OxigraphProcess) -> None:
-    store = TripleStore.for_oxigraph(oxigraph.url)
+def test_the_sync_store_lends_an_async_twin(store_server: StoreChild) -> None:
+    store = TripleStore.for_oxigraph(store_server.url)
 
     async def run() -> bool:
         try:
@@ -330,18 +331,21 @@ def test_stop_terminates_and_is_idempotent() -> None:
     assert not process.running and child.returncode is not None
 
 
-def test_a_failed_start_reports_the_server_output(oxigraph: OxigraphProcess) -> None:
+def test_a_failed_start_reports_the_server_output(tmp_path: Path) -> None:
     """A second server on a directory in use (an orphan, say) fails on the database lock."""
-    with pytest.raises(OxigraphStartError) as failed:
-        OxigraphProcess(oxigraph.location, startup_timeout_seconds=10).start()
+    with (
+        OxigraphProcess(tmp_path / "db") as first,
+        pytest.raises(OxigraphStartError) as failed,
+    ):
+        OxigraphProcess(first.location, startup_timeout_seconds=10).start()
     assert "exited with status" in str(failed.value)
     assert "lock" in str(failed.value).lower()
     assert "serve --location" in str(failed.value)  # the command, then what it printed
 
 
-def test_a_taken_port_fails_with_the_reason(oxigraph: OxigraphProcess) -> None:
-    with pytest.raises(OxigraphStartError) as failed:
-        OxigraphProcess(None, port=oxigraph.port, startup_timeout_seconds=10).start()
+def test_a_taken_port_fails_with_the_reason() -> None:
+    with OxigraphProcess(None) as first, pytest.raises(OxigraphStartError) as failed:
+        OxigraphProcess(None, port=first.port, startup_timeout_seconds=10).start()
     assert "in use" in str(failed.value).lower()
 
 

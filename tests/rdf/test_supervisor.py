@@ -1,4 +1,4 @@
-"""The embedded store is supervised: killed, it comes back on the same port with its data,
+"""The store is supervised: killed, it comes back at the same address with its data,
 and the service is told so it can replay what it could not write meanwhile."""
 
 from __future__ import annotations
@@ -8,16 +8,22 @@ import signal
 import time
 from pathlib import Path
 
-from service.rdf import OxigraphProcess, StoreSupervisor, TripleStore
+import pytest
+
+from service.rdf import StoreSupervisor, TripleStore
+from tests.rdf.conftest import STORE_SERVERS
 from tests.support.serve import wait_for
 
 GRAPH = "https://heritage.example/graph/kept"
 TRIPLE = b'<https://heritage.example/a> <https://heritage.example/p> "kept" .\n'
 
 
-def test_a_killed_store_is_restarted_on_its_port_with_its_data(tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", list(STORE_SERVERS))
+def test_a_killed_store_is_restarted_at_its_address_with_its_data(
+    tmp_path: Path, kind: str
+) -> None:
     calls: list[float] = []
-    oxigraph = OxigraphProcess(tmp_path / "db", log_path=tmp_path / "oxigraph.log").start()
+    oxigraph = STORE_SERVERS[kind](tmp_path / "db", log_path=tmp_path / "store.log").start()
     supervisor = StoreSupervisor(
         oxigraph, on_restart=lambda: calls.append(time.monotonic()), check_seconds=0.1
     ).start()

@@ -32,7 +32,7 @@ def wait_for(
 
 
 def store_pid(data_dir: Path) -> int:
-    """The pid of the embedded Oxigraph child of a `heritage serve` on ``data_dir``."""
+    """The pid of the embedded store child of a `heritage serve` on ``data_dir``."""
     location = str(data_dir / "oxigraph").encode()
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
@@ -40,9 +40,9 @@ def store_pid(data_dir: Path) -> int:
                 argv = (entry / "cmdline").read_bytes().split(b"\0")
             except OSError:
                 continue
-            if b"serve" in argv and location in argv:
+            if b"service.rdf.store_server" in argv and location in argv:
                 return int(entry.name)
-    raise LookupError(f"no oxigraph serving {location.decode()}")
+    raise LookupError(f"no store serving {location.decode()}")
 
 
 def cpu_seconds(pid: int) -> float:
