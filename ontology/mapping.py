@@ -38,6 +38,8 @@ from ontology.records import (
     Maker,
     ObjectRecord,
     ScanLink,
+    earliest_day,
+    latest_day,
 )
 from ontology.vocabulary import concept, related, slug_of
 
@@ -79,7 +81,8 @@ P4_HAS_TIME_SPAN = CRM["P4_has_time-span"]
 
 _SHA256 = re.compile(r"^[0-9a-fA-F]{64}$")
 _IDENTIFIER_FRAGMENT = re.compile(r"#identifier-(\d+)$")
-_PARTIAL_DATE_TYPES = {4: XSD.gYear, 7: XSD.gYearMonth, 10: XSD.date}
+# Graphs written before the bounds became xsd:dateTime carried the written form itself.
+_PARTIAL_DATE_TYPES = (XSD.gYear, XSD.gYearMonth, XSD.date)
 
 
 # --- IRIs --------------------------------------------------------------------------------------
@@ -211,8 +214,15 @@ def _id_in(iri: Node, prefix: str, what: str) -> str:
 # --- records to graphs ---------------------------------------------------------------------------
 
 
-def _partial_date_literal(value: str) -> Literal:
-    return Literal(value, datatype=_PARTIAL_DATE_TYPES[len(value)])
+def _begin_instant(value: str) -> Literal:
+    """The first instant a partial date ("1800", "1800-05", "1800-05-17") can mean, in UTC
+    (a bound with a zone compares with every other; rdflib writes it as +00:00)."""
+    return Literal(f"{earliest_day(value).isoformat()}T00:00:00+00:00", datatype=XSD.dateTime)
+
+
+def _end_instant(value: str) -> Literal:
+    """The last instant a partial date can mean ("1840" ends 1840-12-31T23:59:59+00:00)."""
+    return Literal(f"{latest_day(value).isoformat()}T23:59:59+00:00", datatype=XSD.dateTime)
 
 
 def _add_time_span(
@@ -224,6 +234,25 @@ def _add_time_span(
         graph.add((span, CRM.P82a_begin_of_the_begin, begin))
     if end is not None:
         graph.add((span, CRM.P82b_end_of_the_end, end))
+
+
+def _add_dated_span(
+    graph: TripleSink, owner: URIRef, span: URIRef, begin: str | None, end: str | None
+) -> None:
+    """A time-span of partial dates: xsd:dateTime bounds (CRM and Linked Art practice: they
+    compare as instants whatever the precision), and the dates as written, which say how
+    precisely the bounds are known (P79/P80, "beginning/end is qualified by")."""
+    _add_time_span(
+        graph,
+        owner,
+        span,
+        _begin_instant(begin) if begin else None,
+        _end_instant(end) if end else None,
+    )
+    if begin:
+        graph.add((span, CRM.P79_beginning_is_qualified_by, Literal(begin)))
+    if end:
+        graph.add((span, CRM.P80_end_is_qualified_by, Literal(end)))
 
 
 def _add_named(graph: TripleSink, node: URIRef, node_type: URIRef, name: str) -> URIRef:
@@ -360,13 +389,7 @@ def _add_production(graph: TripleSink, obj: URIRef, record: ObjectRecord, base: 
         graph.add((production, CRM.P16_used_specific_object, object_iri(base, record.made_from)))
     if record.production_date is not None:
         dates = record.production_date
-        _add_time_span(
-            graph,
-            production,
-            _part(obj, "time-span"),
-            _partial_date_literal(dates.begin) if dates.begin else None,
-            _partial_date_literal(dates.end) if dates.end else None,
-        )
+        _add_dated_span(graph, production, _part(obj, "time-span"), dates.begin, dates.end)
     if record.maker is not None:
         graph.add((production, CRM.P14_carried_out_by, _add_agent(graph, record.maker, base)))
     if record.designer is not None:
@@ -400,8 +423,8 @@ def _add_digitization(graph: TripleSink, obj: URIRef, link: ScanLink, base: str)
         graph.add((digitization, CRMDIG.L12_happened_on_device, device))
     if link.date is not None:
         # A day (or month, or year) the scan was made in: it began and ended within it.
-        day = _partial_date_literal(link.date)
-        _add_time_span(graph, digitization, _part(obj, f"{fragment}-time-span"), day, day)
+        span = _part(obj, f"{fragment}-time-span")
+        _add_dated_span(graph, digitization, span, link.date, link.date)
 
 
 # --- graphs to records ---------------------------------------------------------------------------
@@ -439,13 +462,27 @@ def _label(graph: Graph, node: Node, what: str) -> str:
     return label
 
 
+def _written_bound(graph: Graph, span: Node, written: URIRef, bound: URIRef) -> str | None:
+    """A bound as the record wrote it: its qualifier; else the bound itself when it is a
+    partial date (an older graph), or the day of an instant."""
+    text = _literal_text(graph, span, written)
+    if text is not None:
+        return text
+    value = _one(graph, span, bound)
+    if not isinstance(value, Literal):
+        return None
+    if value.datatype in _PARTIAL_DATE_TYPES:
+        return str(value)
+    return str(value)[:10] if value.datatype == XSD.dateTime else None
+
+
 def _time_span_bounds(graph: Graph, owner: Node) -> tuple[str | None, str | None]:
     span = _one(graph, owner, P4_HAS_TIME_SPAN)
     if span is None:
         return None, None
     return (
-        _literal_text(graph, span, CRM.P82a_begin_of_the_begin),
-        _literal_text(graph, span, CRM.P82b_end_of_the_end),
+        _written_bound(graph, span, CRM.P79_beginning_is_qualified_by, CRM.P82a_begin_of_the_begin),
+        _written_bound(graph, span, CRM.P80_end_is_qualified_by, CRM.P82b_end_of_the_end),
     )
 
 

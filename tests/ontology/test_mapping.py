@@ -21,7 +21,7 @@ from ontology.mapping import (
     software_iri,
 )
 from ontology.namespaces import CRM, CRMDIG, CRMDIG_FORTH, HER, OWL, RDF, RDFS, XSD
-from ontology.records import ObjectRecord
+from ontology.records import DateRange, ObjectRecord
 from ontology.validation import validate
 from ontology.vocabulary import load_crmdig_alignment
 from tests.ontology.factories import BASE, MINIMAL, full_record, minimal_record, varied_record
@@ -168,8 +168,11 @@ def test_full_record_is_modelled_in_crm() -> None:
         (production, CRM.P16_used_specific_object, object_iri(BASE, "mould-1")),
         (production, CRM["P4_has_time-span"], span),
         (span, RDF.type, CRM["E52_Time-Span"]),
-        (span, CRM.P82a_begin_of_the_begin, Literal("1820-05-01", datatype=XSD.date)),
-        (span, CRM.P82b_end_of_the_end, Literal("1821", datatype=XSD.gYear)),
+        # instants that compare across precisions, and the dates as the record wrote them
+        (span, CRM.P82a_begin_of_the_begin, Literal("1820-05-01T00:00:00Z", datatype=XSD.dateTime)),
+        (span, CRM.P79_beginning_is_qualified_by, Literal("1820-05-01")),
+        (span, CRM.P82b_end_of_the_end, Literal("1821-12-31T23:59:59Z", datatype=XSD.dateTime)),
+        (span, CRM.P80_end_is_qualified_by, Literal("1821")),
         (production, CRM.P32_used_general_technique, HER["running"]),
         (obj, CRM.P45_consists_of, HER["composition-plaster"]),
         (obj, CRM.P55_has_current_location, URIRef(f"{BASE}places/store-b-bay-4")),
@@ -228,6 +231,34 @@ def test_every_crmdig_term_written_is_aligned_with_forth() -> None:
 
 def test_full_record_round_trips() -> None:
     record = full_record()
+    assert round_trip(record) == record
+
+
+def test_a_graph_written_before_the_bounds_were_instants_still_reads() -> None:
+    """Graphs in a store not yet rebuilt carry xsd:gYear/gYearMonth/date bounds and no
+    qualifiers: they read as the same record (`heritage rdf rebuild` then rewrites them)."""
+    record = full_record()
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    span = URIRef(f"{BASE}objects/o1#time-span")
+    for written, bound in [
+        (CRM.P79_beginning_is_qualified_by, CRM.P82a_begin_of_the_begin),
+        (CRM.P80_end_is_qualified_by, CRM.P82b_end_of_the_end),
+    ]:
+        text = str(graph.value(span, written))
+        graph.remove((span, written, None))
+        graph.set((span, bound, Literal(text, datatype={4: XSD.gYear, 10: XSD.date}[len(text)])))
+    assert graph.value(span, CRM.P82b_end_of_the_end) == Literal("1821", datatype=XSD.gYear)
+    assert graph_to_record(graph, base=BASE, object_id="o1") == record
+
+
+def test_a_month_ends_on_its_last_day() -> None:
+    record = full_record().model_copy(
+        update={"production_date": DateRange(begin="1820-02", end="1824-02")}
+    )
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    span = URIRef(f"{BASE}objects/o1#time-span")
+    assert str(graph.value(span, CRM.P82a_begin_of_the_begin)) == "1820-02-01T00:00:00+00:00"
+    assert str(graph.value(span, CRM.P82b_end_of_the_end)) == "1824-02-29T23:59:59+00:00"  # leap
     assert round_trip(record) == record
 
 

@@ -111,8 +111,9 @@ def test_time_span_with_a_bad_datatype_is_reported() -> None:
     data.add((span, CRM.P82a_begin_of_the_begin, Literal("May 1820")))
     report = validate(data)
     assert messages(report) == [
-        'Begin "May 1820" must be a well-formed xsd:gYear, xsd:gYearMonth, xsd:date or '
-        "xsd:dateTime."
+        'Begin "May 1820" must be a well-formed xsd:dateTime (a year or a day is written as the '
+        "first instant it can mean, and the date as written goes in "
+        "crm:P79_beginning_is_qualified_by)."
     ]
 
 

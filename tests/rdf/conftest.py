@@ -1,5 +1,6 @@
 """Fixtures: a real store server of each kind (the embedded one, ``oxigraph serve``), seeded
-with object graphs, and the ``/sparql`` router on a minimal app served by a real uvicorn in a background thread."""
+with object graphs, and the ``/sparql`` router on a minimal app served by a real uvicorn in a
+background thread."""
 
 from __future__ import annotations
 

@@ -107,6 +107,9 @@ def test_regency_by_jackson_between_1800_and_1840(client, collection) -> None:  
         collection["moulding"]["iri"],
     ]
     assert "end" not in rows[0]
+    # bounds are instants (compared as such, not as text); the year as written qualifies it
+    assert datetime.fromisoformat(rows[0]["begin"]) == datetime(1815, 1, 1, tzinfo=UTC)
+    assert rows[0]["written_begin"] == "1815"
 
 
 def test_production_chain(client, collection) -> None:  # type: ignore[no-untyped-def]
