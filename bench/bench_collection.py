@@ -3,10 +3,13 @@
 1. Bulk import of a synthetic collection spreadsheet (`heritage import`): records/s
    (target >= 2,000/s).
 2. The example queries of docs/queries/ against the imported collection (100,000 objects,
-   about 5 million triples): p50 through the service's /sparql (target <= 50 ms) and the
+   about 4 million triples): p50 through the service's /sparql (target <= 50 ms) and the
    endpoint's overhead over the store queried directly (target <= 20 %), in one run.
 
-    python bench/bench_collection.py [--objects 100000] [--repeat 15]
+Each store server is measured in the same run, one after the other: the embedded store of
+`heritage serve` (pyoxigraph on a Unix socket) and `oxigraph serve` (docker-compose's).
+
+    python bench/bench_collection.py [--objects 100000] [--repeat 15] [--stores embedded,oxigraph]
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import httpx
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from service.rdf.oxigraph import OxigraphProcess  # noqa: E402
+from service.rdf import EmbeddedStoreProcess, OxigraphProcess, StoreChild, TripleStore  # noqa: E402
 from tests.support.serve import Serve  # noqa: E402
 
 PATTERNS = [
@@ -128,6 +131,22 @@ def write_collection(path: Path, objects: int, seed: int = 7) -> None:
             out.writerow(row)
 
 
+STORES: dict[str, type[StoreChild]] = {
+    "embedded": EmbeddedStoreProcess,
+    "oxigraph": OxigraphProcess,
+}
+
+
+def timed_direct(store: TripleStore, query: str, repeat: int) -> list[float]:
+    """Wall times of one query sent to the store itself (form POST, keep-alive)."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        store.query(query)
+        times.append(time.perf_counter() - start)
+    return times
+
+
 def timed_queries(url: str, query: str, repeat: int) -> list[float]:
     """Wall times of one query sent `repeat` times as a form POST (SPARQL 1.1 Protocol)."""
     times = []
@@ -142,76 +161,75 @@ def timed_queries(url: str, query: str, repeat: int) -> list[float]:
     return times
 
 
+def measure(kind: str, sheet: Path, scratch: Path, objects: int, repeat: int) -> dict[str, object]:
+    """Import the sheet into a `heritage serve` on a fresh store of ``kind``; time the queries."""
+    store = STORES[kind](scratch / "oxigraph", timeout_seconds=60, union_default_graph=True).start()
+    serve = Serve(
+        scratch / "data",
+        scratch / "serve.log",
+        HERITAGE_SPARQL_URL=store.url,
+        HERITAGE_EMBEDDED_WORKER="false",
+        HERITAGE_SPARQL_MAX_ROWS="100000",
+    )
+    direct = TripleStore.for_oxigraph(store.url, timeout_seconds=120)
+    try:
+        start = time.perf_counter()
+        result = subprocess.run(
+            [sys.executable, "-m", "service.cli", "import", str(sheet)],
+            env=serve.env,
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+        )
+        import_seconds = time.perf_counter() - start
+        if result.returncode != 0:
+            raise SystemExit(result.stdout + result.stderr)
+        count = direct.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")
+        triple_count = int(count[0]["n"]["value"])
+        queries = {}
+        for path in sorted((REPO_ROOT / "docs" / "queries").glob("*.rq")):
+            query = path.read_text()
+            timed_queries(f"{serve.url}/sparql", query, 2)  # warm both caches
+            d = statistics.median(timed_direct(direct, query, repeat))
+            p = statistics.median(timed_queries(f"{serve.url}/sparql", query, repeat))
+            queries[path.stem] = {
+                "direct_p50_ms": round(1000 * d, 1),
+                "sparql_p50_ms": round(1000 * p, 1),
+                "overhead_pct": round(100 * (p - d) / d, 1),
+            }
+            print(
+                f"{kind:<9} {path.stem:<34} direct {1000 * d:8.1f} ms  /sparql {1000 * p:8.1f} ms"
+            )
+    finally:
+        direct.close()
+        serve.stop()
+        store.stop()
+    return {
+        "triples": triple_count,
+        "import": {
+            "seconds": round(import_seconds, 1),
+            "records_per_s": round(objects / import_seconds),
+        },
+        "queries": queries,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", type=int, default=100_000)
     parser.add_argument("--repeat", type=int, default=15)
+    parser.add_argument("--stores", default="embedded,oxigraph", help="comma-separated kinds")
     args = parser.parse_args()
+    results = {}
     with tempfile.TemporaryDirectory(prefix="heritage-bench-") as tmp:
         tmp_path = Path(tmp)
         sheet = tmp_path / "collection.csv"
         write_collection(sheet, args.objects)
-        store = OxigraphProcess(
-            tmp_path / "oxigraph", timeout_seconds=60, union_default_graph=True
-        ).start()
-        serve = Serve(
-            tmp_path / "data",
-            tmp_path / "serve.log",
-            HERITAGE_SPARQL_URL=store.url,
-            HERITAGE_EMBEDDED_WORKER="false",
-            HERITAGE_SPARQL_MAX_ROWS="100000",
-        )
-        try:
-            start = time.perf_counter()
-            result = subprocess.run(
-                [sys.executable, "-m", "service.cli", "import", str(sheet)],
-                env=serve.env,
-                cwd=REPO_ROOT,
-                capture_output=True,
-                text=True,
-            )
-            import_seconds = time.perf_counter() - start
-            if result.returncode != 0:
-                raise SystemExit(result.stdout + result.stderr)
-            triples = httpx.post(
-                f"{store.url}/query",
-                content=b"SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }",
-                headers={
-                    "Content-Type": "application/sparql-query",
-                    "Accept": "application/sparql-results+json",
-                },
-                timeout=120,
-            )
-            triple_count = int(triples.json()["results"]["bindings"][0]["n"]["value"])
-            queries = {}
-            for path in sorted((REPO_ROOT / "docs" / "queries").glob("*.rq")):
-                query = path.read_text()
-                timed_queries(f"{serve.url}/sparql", query, 2)  # warm both caches
-                direct = timed_queries(f"{store.url}/query", query, args.repeat)
-                proxied = timed_queries(f"{serve.url}/sparql", query, args.repeat)
-                d, p = statistics.median(direct), statistics.median(proxied)
-                queries[path.stem] = {
-                    "direct_p50_ms": round(1000 * d, 1),
-                    "sparql_p50_ms": round(1000 * p, 1),
-                    "overhead_pct": round(100 * (p - d) / d, 1),
-                }
-        finally:
-            serve.stop()
-            store.stop()
-    print(
-        json.dumps(
-            {
-                "objects": args.objects,
-                "triples": triple_count,
-                "import": {
-                    "seconds": round(import_seconds, 1),
-                    "records_per_s": round(args.objects / import_seconds),
-                },
-                "queries": queries,
-            },
-            indent=2,
-        )
-    )
+        for kind in args.stores.split(","):
+            scratch = tmp_path / kind
+            scratch.mkdir()
+            results[kind] = measure(kind, sheet, scratch, args.objects, args.repeat)
+    print(json.dumps({"objects": args.objects, "stores": results}, indent=2))
 
 
 if __name__ == "__main__":

@@ -21,12 +21,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import ctypes
 import os
 import socket
 import stat
 import threading
 import time
-from collections.abc import AsyncIterator, Iterable
+from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, cast
@@ -37,6 +38,12 @@ from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import PlainTextResponse, Response, StreamingResponse
 from starlette.routing import Route
+
+_malloc_trim: Callable[[int], int] | None
+try:  # glibc: hand freed heap pages back after each query (see `_give_back_memory`)
+    _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
+except (OSError, AttributeError):
+    _malloc_trim = None
 
 CHUNKS_IN_FLIGHT = 16  # written ahead of a slow reader; bounds the memory of one answer
 PUT_TIMEOUT = 1.0  # how often a blocked writer looks whether its reader went away
@@ -187,11 +194,13 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
         try:
             produce(pipe)
         except Cancelled as exc:
-            pipe.finish(exc)  # ignored when the reader has gone
+            pipe.finish(exc.with_traceback(None))  # ignored when the reader has gone
             return
         except BaseException as exc:  # handed to the reader, who answers with it
-            pipe.finish(exc)
+            pipe.finish(exc.with_traceback(None))  # (its frames stay in this thread)
             return
+        finally:
+            _give_back_memory()
         pipe.finish()
 
     threading.Thread(target=run, name="store-query", daemon=True).start()
@@ -217,6 +226,14 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
             raise AnswerCut(str(item)) from item
 
     return StreamingResponse(body(), media_type=pipe.media_type)
+
+
+def _give_back_memory() -> None:
+    """Return the freed heap to the system. A query over a large ``VALUES`` block (1 MB)
+    took 220 MB in this thread's malloc arena; glibc kept it all as resident memory after the
+    query ended (measured: 71 MB before, 291 MB after), `malloc_trim` gives it back."""
+    if _malloc_trim is not None:
+        _malloc_trim(0)
 
 
 def _failure(exc: BaseException) -> PlainTextResponse:
@@ -260,13 +277,18 @@ async def query_endpoint(request: Request) -> Response:
     accept = request.headers.get("accept")
 
     def produce(pipe: _Pipe) -> None:
-        # pyoxigraph's results belong to the thread that made them: query and write here.
+        # pyoxigraph's results belong to the thread that made them: query, write and drop
+        # them here. Dropped on another thread (by a traceback that reached the reader), they
+        # are never freed: 50 MB a cut answer to a 1 MB VALUES query, measured.
         results = store.query(queries[0], **arguments)
-        answer_format = _results_format(results, accept)
-        if answer_format is None:
-            raise NotAcceptable(f"no acceptable format among {accept!r}")
-        pipe.media_type = answer_format.media_type
-        results.serialize(cast(IO[bytes], pipe), answer_format)
+        try:
+            answer_format = _results_format(results, accept)
+            if answer_format is None:
+                raise NotAcceptable(f"no acceptable format among {accept!r}")
+            pipe.media_type = answer_format.media_type
+            results.serialize(cast(IO[bytes], pipe), answer_format)
+        finally:
+            del results
 
     return await _streamed(produce, options.timeout_seconds)
 

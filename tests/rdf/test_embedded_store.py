@@ -151,6 +151,32 @@ def test_a_reader_that_goes_away_stops_the_evaluation(embedded: EmbeddedStorePro
         assert store.ask("ASK { GRAPH ?g { ?s ?p ?o } }")
 
 
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise LookupError(pid)
+
+
+def test_a_cut_answer_frees_what_its_query_held(embedded: EmbeddedStoreProcess) -> None:
+    """A 1 MB VALUES query holds ~50 MB while it is evaluated; three answers left after a few
+    chunks give all of it back (results dropped on the wrong thread were leaked: +50 MB each)."""
+    assert embedded.process is not None
+    pid = embedded.process.pid
+    values = "SELECT * WHERE { VALUES ?x { " + "1 " * 500_000 + "} }"
+    with TripleStore.for_oxigraph(embedded.url, timeout_seconds=60) as store:
+        store.ask("ASK {}")
+        start = _rss_mb(pid)
+        for _ in range(3):
+            with store.stream_query(values, accept="text/tab-separated-values") as answer:
+                chunks = answer.iter_raw()
+                for _ in range(5):
+                    next(chunks)
+        assert store.ask("ASK {}")  # the store answers, and has finished the cut ones
+        wait_for(lambda: _rss_mb(pid) < start + 25, timeout=10, what="the memory given back")
+    assert "unsendable" not in embedded.log_text()
+
+
 def test_past_its_deadline_an_answer_is_aborted_and_the_store_idles(tmp_path: Path) -> None:
     """Cut at the deadline, the transfer is aborted: a client never takes the rows it got for
     the whole answer."""
