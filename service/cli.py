@@ -9,9 +9,10 @@ import signal
 import subprocess
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
-from service.settings import get_settings
+from service.settings import Settings, get_settings
 
 if TYPE_CHECKING:
     from fastapi import FastAPI
@@ -48,12 +49,17 @@ def _serve(args: argparse.Namespace) -> int:
         triple_store.start()
         settings = settings.model_copy(update={"sparql_url": triple_store.url})
         os.environ["HERITAGE_SPARQL_URL"] = triple_store.url  # inherited by the worker child
+        _store_address_file(settings).write_text(triple_store.url + "\n")  # for `heritage rdf`
     worker = _start_embedded_worker(args) if settings.embedded_worker else None
     app = create_app(settings)
     supervisor = None
     if triple_store is not None:
         supervisor = StoreSupervisor(triple_store, on_restart=lambda: _store_back(app)).start()
         app.state.runaway_query_handler = supervisor.recycle
+    # uvicorn re-raises the SIGTERM it shut down on, under the handler it found: with the
+    # default one the process died there, and the cleanup below (the worker's warm shutdown,
+    # the store's orderly stop) never ran on `docker stop` or `kill`.
+    signal.signal(signal.SIGTERM, _exit_on_signal)
     try:
         uvicorn.run(
             app,
@@ -63,6 +69,8 @@ def _serve(args: argparse.Namespace) -> int:
             timeout_graceful_shutdown=10,
         )
     finally:
+        if triple_store is not None:  # first: nothing may use the store from now on
+            _store_address_file(settings).unlink(missing_ok=True)
         if worker is not None:
             _stop(worker)
         if supervisor is not None:
@@ -70,6 +78,30 @@ def _serve(args: argparse.Namespace) -> int:
         if triple_store is not None:
             triple_store.stop()
     return 0
+
+
+def _exit_on_signal(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _store_address_file(settings: Settings) -> Path:
+    return settings.data_dir / "store.address"
+
+
+def _with_store(settings: Settings) -> Settings | None:
+    """The settings with the triple store to use: ``HERITAGE_SPARQL_URL``, else the embedded
+    store of a `heritage serve` running on the same data directory (its address file)."""
+    if settings.sparql_url:
+        return settings
+    address = _store_address_file(settings)
+    if address.is_file():
+        return settings.model_copy(update={"sparql_url": address.read_text().strip()})
+    print(
+        "error: no triple store: start `heritage serve` on this data directory, or set "
+        "HERITAGE_SPARQL_URL to the store the service uses",
+        file=sys.stderr,
+    )
+    return None
 
 
 def _store_back(app: FastAPI) -> None:
@@ -182,12 +214,10 @@ def _rdf(args: argparse.Namespace) -> int:
     from service.migrate import upgrade
     from service.objects.repository import OutboxRepository
 
-    settings = get_settings()
-    if not settings.sparql_url:
-        print(
-            "error: set HERITAGE_SPARQL_URL to the triple store the service uses", file=sys.stderr
-        )
+    found = _with_store(get_settings())
+    if found is None:
         return 2
+    settings = found
     if settings.database_url.startswith("sqlite"):
         upgrade(settings.database_url)
     sync = make_graph_sync(settings)
@@ -260,12 +290,10 @@ def _import(args: argparse.Namespace) -> int:
         return 1
     if args.dry_run or not plan.rows:
         return 0
-    if not settings.sparql_url:
-        print(
-            "error: set HERITAGE_SPARQL_URL to the triple store the service uses", file=sys.stderr
-        )
+    found = _with_store(settings)
+    if found is None:
         return 2
-    sync = make_graph_sync(settings, sessions=sessions)
+    sync = make_graph_sync(found, sessions=sessions)
     with tqdm(total=len(plan.rows), unit="record", file=sys.stderr) as bar:
         result = run_import(sessions, sync, plan, progress=bar.update)
     print(f"imported {result.created} record(s); {result.graphs_pending} graph(s) pending")

@@ -125,6 +125,13 @@ def test_the_three_locks_agree_on_every_version() -> None:
             )
 
 
+def test_the_store_server_and_the_embedded_store_are_one_oxigraph_release() -> None:
+    """docker-compose runs ``oxigraph serve``, ``heritage serve`` pyoxigraph: the same engine
+    at the same release answers the same queries alike."""
+    pins = _locked("run.txt")
+    assert pins["oxigraph"] == pins["pyoxigraph"]
+
+
 def test_every_api_dependency_has_an_upper_bound() -> None:
     for requirement in map(Requirement, _pyproject()["project"]["dependencies"]):
         assert any(spec.operator == "<" for spec in requirement.specifier), requirement

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -12,7 +14,7 @@ import pytest
 from SPARQLWrapper import JSON, SPARQLWrapper
 
 from tests.support.real_data import LAURANA
-from tests.support.serve import Serve, cpu_seconds, store_pid, wait_for
+from tests.support.serve import REPO_ROOT, Serve, cpu_seconds, store_pid, wait_for
 
 
 def _scan(serve: Serve, scan_id: str) -> dict:  # type: ignore[type-arg]
@@ -49,8 +51,22 @@ def test_upload_ingest_ready_over_real_http(tmp_path: Path) -> None:
         )
         sparql.setReturnFormat(JSON)
         assert sparql.query().convert()["boolean"] is True
+        # The operator's commands find the embedded store (a Unix socket) by themselves.
+        assert "HERITAGE_SPARQL_URL" not in serve.env
+        rebuild = subprocess.run(
+            [sys.executable, "-m", "service.cli", "rdf", "rebuild"],
+            env=serve.env,
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert rebuild.returncode == 0, rebuild.stdout + rebuild.stderr
+        assert "0 refused" in rebuild.stdout
+        assert (tmp_path / "data" / "store.address").read_text().startswith("unix:/")
     finally:
         serve.stop()
+    assert not (tmp_path / "data" / "store.address").exists()
 
 
 @pytest.mark.slow

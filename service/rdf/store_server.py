@@ -22,12 +22,15 @@ import argparse
 import asyncio
 import contextlib
 import ctypes
+import faulthandler
 import os
+import signal
 import socket
 import stat
 import threading
 import time
 from collections.abc import AsyncIterator, Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, cast
@@ -38,6 +41,7 @@ from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import PlainTextResponse, Response, StreamingResponse
 from starlette.routing import Route
+from starlette.types import Receive, Scope, Send
 
 _malloc_trim: Callable[[int], int] | None
 try:  # glibc: hand freed heap pages back after each query (see `_give_back_memory`)
@@ -45,12 +49,23 @@ try:  # glibc: hand freed heap pages back after each query (see `_give_back_memo
 except (OSError, AttributeError):
     _malloc_trim = None
 
+# Evaluating threads; a query whose reader stalls holds one until the deadline.
+_QUERY_THREADS = ThreadPoolExecutor(max_workers=32, thread_name_prefix="store-query")
 CHUNKS_IN_FLIGHT = 16  # written ahead of a slow reader; bounds the memory of one answer
+CHUNK_BYTES = 64 * 1024
+CHUNK_SECONDS = 0.05  # rows that trickle in are still passed on
 PUT_TIMEOUT = 1.0  # how often a blocked writer looks whether its reader went away
 
 
 class Cancelled(Exception):
     """The reader went away or the deadline passed: stop evaluating."""
+
+
+@dataclass(frozen=True)
+class _Whole:
+    """An answer that ended within its first chunk: sent as one plain response."""
+
+    data: bytes
 
 
 class AnswerCut(Exception):
@@ -138,14 +153,26 @@ class _Pipe:
 
     def __init__(self, loop: asyncio.AbstractEventLoop, deadline: float | None) -> None:
         self._loop = loop
-        self._queue: asyncio.Queue[bytes | BaseException | None] = asyncio.Queue(CHUNKS_IN_FLIGHT)
+        self._queue: asyncio.Queue[bytes | _Whole | BaseException | None] = asyncio.Queue(
+            CHUNKS_IN_FLIGHT
+        )
+        self._sent_any = False
         self._deadline = deadline
+        self._buffer = bytearray()
+        self._sent_at = time.monotonic()
         self.cancelled = threading.Event()
         self.media_type = "application/octet-stream"  # set by the writer before it writes
 
-    # the writer side (any thread) -- a binary file object for pyoxigraph's serialisers
+    # the writer side (any thread) -- a binary file object for pyoxigraph's serialisers.
+    # pyoxigraph writes a few bytes at a time; each hand-over to the loop costs a thread
+    # round trip, so they are gathered into chunks (a small answer is one).
     def write(self, data: bytes) -> int:
-        self._put(bytes(data))
+        if self.cancelled.is_set():
+            raise Cancelled("the reader went away")
+        self._buffer += data
+        now = time.monotonic()
+        if len(self._buffer) >= CHUNK_BYTES or now - self._sent_at >= CHUNK_SECONDS:
+            self._send_buffer()
         return len(data)
 
     def flush(self) -> None:
@@ -154,9 +181,22 @@ class _Pipe:
     def finish(self, outcome: BaseException | None = None) -> None:
         """The end of the answer, or what stopped it (past the deadline too)."""
         with contextlib.suppress(Cancelled):
+            if outcome is None and not self._sent_any:
+                self._put(_Whole(bytes(self._buffer)), past_deadline=True)
+                return
+            if outcome is None and self._buffer:
+                self._send_buffer(past_deadline=True)
             self._put(outcome, past_deadline=True)
 
-    def _put(self, item: bytes | BaseException | None, past_deadline: bool = False) -> None:
+    def _send_buffer(self, past_deadline: bool = False) -> None:
+        chunk, self._buffer = bytes(self._buffer), bytearray()
+        self._put(chunk, past_deadline)
+        self._sent_at = time.monotonic()
+
+    def _put(
+        self, item: bytes | _Whole | BaseException | None, past_deadline: bool = False
+    ) -> None:
+        self._sent_any = True
         future = asyncio.run_coroutine_threadsafe(self._queue.put(item), self._loop)
         while True:
             if self.cancelled.is_set():
@@ -176,7 +216,7 @@ class _Pipe:
                 continue
 
     # the reader side (the event loop)
-    async def get(self) -> bytes | BaseException | None:
+    async def get(self) -> bytes | _Whole | BaseException | None:
         return await self._queue.get()
 
 
@@ -191,19 +231,16 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
     pipe = _Pipe(loop, deadline)
 
     def run() -> None:
+        outcome: BaseException | None = None
         try:
             produce(pipe)
-        except Cancelled as exc:
-            pipe.finish(exc.with_traceback(None))  # ignored when the reader has gone
-            return
-        except BaseException as exc:  # handed to the reader, who answers with it
-            pipe.finish(exc.with_traceback(None))  # (its frames stay in this thread)
-            return
-        finally:
-            _give_back_memory()
-        pipe.finish()
+        except BaseException as exc:  # handed to the reader (its frames stay in this thread)
+            outcome = exc.with_traceback(None)
+        pipe.finish(outcome)  # ignored when the reader has gone
+        _give_back_memory()  # once the reader has the answer: it takes a millisecond or more
 
-    threading.Thread(target=run, name="store-query", daemon=True).start()
+    # a pool thread: starting a thread per query cost 0.2-1 ms of a 1 ms answer
+    loop.run_in_executor(_QUERY_THREADS, run)
     try:
         first = await asyncio.wait_for(pipe.get(), timeout_seconds)
     except TimeoutError:
@@ -211,21 +248,40 @@ async def _streamed(produce: Any, timeout_seconds: float | None) -> Response:
         return _text(503, f"query timed out after {timeout_seconds} s")
     if isinstance(first, BaseException):
         return _failure(first)
+    if isinstance(first, _Whole):
+        return Response(first.data, media_type=pipe.media_type)
 
     async def body() -> AsyncIterator[bytes]:
-        try:
-            item: bytes | BaseException | None = first
-            while isinstance(item, bytes):
-                yield item
-                item = await pipe.get()
-        finally:
-            pipe.cancelled.set()
-        if item is not None:
+        item: bytes | _Whole | BaseException | None = first
+        while isinstance(item, bytes):
+            yield item
+            item = await pipe.get()
+        if item is not None and not isinstance(item, _Whole):
             # Cut short (the deadline, a failure mid-way): abort the transfer, so the client
             # sees an incomplete answer as an error, never as a complete shorter one.
             raise AnswerCut(str(item)) from item
 
-    return StreamingResponse(body(), media_type=pipe.media_type)
+    return _PipedResponse(pipe, body())
+
+
+class _PipedResponse(StreamingResponse):
+    """A streamed answer that stops its writer when it ends, however it ends.
+
+    On a client's disconnect Starlette cancels the sending task and leaves the body's
+    generator suspended, to be closed whenever it is collected; the writer would meanwhile
+    evaluate on (measured: a 1 MB VALUES query ran to its end, 50-250 MB held, for every
+    client that left).
+    """
+
+    def __init__(self, pipe: _Pipe, content: AsyncIterator[bytes]) -> None:
+        super().__init__(content, media_type=pipe.media_type)
+        self._pipe = pipe
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._pipe.cancelled.set()
 
 
 def _give_back_memory() -> None:
@@ -436,6 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--union-default-graph", action="store_true")
     parser.add_argument("--timeout-s", type=float, help="stop answering a query after this")
     args = parser.parse_args(argv)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1`: where is it stuck?
     store = ox.Store(str(args.location)) if args.location else ox.Store()
     app = create_store_app(store, ServerOptions(args.union_default_graph, args.timeout_s))
     listener = bind_private_socket(args.socket)

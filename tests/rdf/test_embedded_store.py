@@ -139,8 +139,8 @@ def test_a_reader_that_goes_away_stops_the_evaluation(embedded: EmbeddedStorePro
         assert answer.status_code == 200
         chunks = answer.iter_raw()
         assert next(chunks).startswith(b"?a\t?b")
-        # while nobody reads, the writer waits (a few chunks ahead): no CPU, no memory
-        assert _store_idle(pid)
+        # while nobody reads, the writer waits (1 MiB ahead at most): no CPU, no memory
+        wait_for(lambda: _store_idle(pid), timeout=10, what="the writer waiting for us")
         before, until = cpu_seconds(pid), time.monotonic() + 0.5
         while time.monotonic() < until:
             next(chunks)
@@ -173,7 +173,12 @@ def test_a_cut_answer_frees_what_its_query_held(embedded: EmbeddedStoreProcess) 
                 for _ in range(5):
                     next(chunks)
         assert store.ask("ASK {}")  # the store answers, and has finished the cut ones
-        wait_for(lambda: _rss_mb(pid) < start + 25, timeout=10, what="the memory given back")
+        # what stays is the evaluating threads' own (~8 MB each); a leak would be 150 MB
+        wait_for(
+            lambda: _rss_mb(pid) < start + 50,
+            timeout=10,
+            what=f"the memory given back (from {start:.0f} MB, now {_rss_mb(pid):.0f})",
+        )
     assert "unsendable" not in embedded.log_text()
 
 
