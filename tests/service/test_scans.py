@@ -96,7 +96,12 @@ def test_identical_bytes_give_back_the_same_scan(client, auth, blob_files, tmp_p
     assert sha == hashlib.sha256(path.read_bytes()).hexdigest()
     # one stored copy (a worker may meanwhile have added the ingest report), nothing staged
     assert [p.name for p in blob_files() if p.read_bytes() == path.read_bytes()] == [sha]
-    assert not any("staging" in p.parts for p in blob_files())
+    # (a worker writing a report stages it for a moment: what the uploads staged must go)
+    wait_for(
+        lambda: not any("staging" in p.parts for p in blob_files()),
+        timeout=10,
+        what="no staged file left",
+    )
     assert client.get("/scans").json()["total"] == 1
     assert client.get("/jobs", params={"kind": "ingest"}).json()["total"] == 1
 
