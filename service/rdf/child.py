@@ -127,6 +127,10 @@ class StoreChild(ABC):
     def _after_stop(self) -> None:  # noqa: B027  (a hook: most subclasses need none)
         """Release what `_before_spawn` took (called once, by `stop`)."""
 
+    def _environment(self) -> dict[str, str] | None:
+        """The child's environment; ``None``: this process's."""
+        return None
+
     # -- life cycle -------------------------------------------------------------------------
 
     @property
@@ -236,6 +240,7 @@ class StoreChild(ABC):
             stderr=subprocess.STDOUT,
             start_new_session=True,  # Ctrl-C reaches the parent, which stops us in order
             preexec_fn=hook,
+            env=self._environment(),
         )
 
     def _wait_until_ready(self) -> None:

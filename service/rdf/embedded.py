@@ -81,6 +81,12 @@ class EmbeddedStoreProcess(StoreChild):
         with httpx.Client(transport=transport) as client:
             return self._answers(client, f"{SOCKET_BASE_URL}/query")
 
+    def _environment(self) -> dict[str, str]:
+        # One malloc arena: the evaluating threads' own arenas kept what a 1 MB VALUES query
+        # had freed (RSS 50 -> 73 MB after it, malloc_trim or not; 51 MB with one arena, and
+        # no slower on a broad query: 150-157 ms either way).
+        return {"MALLOC_ARENA_MAX": "1", **os.environ}
+
     def _after_stop(self) -> None:
         if self.socket_dir is not None:
             shutil.rmtree(self.socket_dir, ignore_errors=True)

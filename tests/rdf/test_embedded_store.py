@@ -173,9 +173,9 @@ def test_a_cut_answer_frees_what_its_query_held(embedded: EmbeddedStoreProcess) 
                 for _ in range(5):
                     next(chunks)
         assert store.ask("ASK {}")  # the store answers, and has finished the cut ones
-        # what stays is the evaluating threads' own (~8 MB each); a leak would be 150 MB
+        # (with one malloc arena a few MB stay; a leak was 150 MB, other arenas kept 25)
         wait_for(
-            lambda: _rss_mb(pid) < start + 50,
+            lambda: _rss_mb(pid) < start + 15,
             timeout=10,
             what=f"the memory given back (from {start:.0f} MB, now {_rss_mb(pid):.0f})",
         )
