@@ -126,14 +126,9 @@ def _start_embedded_worker(args: argparse.Namespace) -> subprocess.Popen[bytes]:
 def _stop(process: subprocess.Popen[bytes], grace_seconds: float = 30.0) -> None:
     """Warm shutdown first (the running task may finish), then kill; an unfinished job is
     picked up again after the next start, because its heartbeat stops."""
-    if process.poll() is not None:
-        return
-    process.send_signal(signal.SIGTERM)
-    try:
-        process.wait(grace_seconds)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
+    from service.rdf.child import terminate
+
+    terminate(process, grace_seconds)
 
 
 def _worker(args: argparse.Namespace) -> int:

@@ -67,6 +67,10 @@ class StoreRejected(StoreError):
         self.message = message
 
 
+def _urls(endpoints: StoreEndpoints) -> tuple[str, str, str]:
+    return endpoints.query_url, endpoints.update_url, endpoints.gsp_url
+
+
 def _message(text: str) -> str:
     text = text.strip() or "(no message)"
     return text if len(text) <= MAX_MESSAGE_CHARS else text[:MAX_MESSAGE_CHARS] + "…"
@@ -162,21 +166,11 @@ class TripleStore:
         self.bulk_load_without_transaction = False  # the server takes ?no_transaction
 
     @classmethod
-    def _at(cls, endpoints: StoreEndpoints, **options: Any) -> Self:
-        return cls(
-            endpoints.query_url,
-            endpoints.update_url,
-            endpoints.gsp_url,
-            socket_path=endpoints.socket_path,
-            **options,
-        )
-
-    @classmethod
     def for_oxigraph(cls, base_url: str, **options: Any) -> Self:
         """A client of ``oxigraph serve`` or the embedded store at ``base_url`` (an HTTP URL or
         ``unix:/path/to/store.sock``)."""
         endpoints = StoreEndpoints.oxigraph(base_url)
-        store = cls._at(endpoints, **options)
+        store = cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
         store.bulk_load_without_transaction = True
         return store
 
@@ -184,13 +178,13 @@ class TripleStore:
     def for_fuseki(cls, dataset_url: str, **options: Any) -> Self:
         """A client of one Fuseki dataset (``/query``, ``/update``, ``/data``)."""
         endpoints = StoreEndpoints.fuseki(dataset_url)
-        return cls._at(endpoints, **options)
+        return cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
 
     @classmethod
     def for_server(cls, url: str, backend: str = "oxigraph", **options: Any) -> Self:
         """A client of ``url``, an Oxigraph base URL or a Fuseki dataset URL (``backend``)."""
         endpoints = StoreEndpoints.for_backend(backend, url)
-        return cls._at(endpoints, **options)
+        return cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
 
     @property
     def async_store(self) -> AsyncTripleStore:
@@ -465,32 +459,22 @@ class AsyncTripleStore:
         )
 
     @classmethod
-    def _at(cls, endpoints: StoreEndpoints, **options: Any) -> Self:
-        return cls(
-            endpoints.query_url,
-            endpoints.update_url,
-            endpoints.gsp_url,
-            socket_path=endpoints.socket_path,
-            **options,
-        )
-
-    @classmethod
     def for_oxigraph(cls, base_url: str, **options: Any) -> Self:
         """A client of ``oxigraph serve`` listening at ``base_url``."""
         endpoints = StoreEndpoints.oxigraph(base_url)
-        return cls._at(endpoints, **options)
+        return cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
 
     @classmethod
     def for_fuseki(cls, dataset_url: str, **options: Any) -> Self:
         """A client of one Fuseki dataset (``/query``, ``/update``, ``/data``)."""
         endpoints = StoreEndpoints.fuseki(dataset_url)
-        return cls._at(endpoints, **options)
+        return cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
 
     @classmethod
     def for_server(cls, url: str, backend: str = "oxigraph", **options: Any) -> Self:
         """A client of ``url``, an Oxigraph base URL or a Fuseki dataset URL (``backend``)."""
         endpoints = StoreEndpoints.for_backend(backend, url)
-        return cls._at(endpoints, **options)
+        return cls(*_urls(endpoints), socket_path=endpoints.socket_path, **options)
 
     async def open_query(
         self,
