@@ -1,4 +1,4 @@
-"""The layering rules hold (import-linter), and the contract really catches a violation."""
+"""The layering rules hold (import-linter), and each contract really catches a violation."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,12 +28,27 @@ def test_import_contracts_hold() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_contract_fails_when_geometry_imports_the_database(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("module", "line", "reported"),
+    [
+        ("workers/geometry/leak.py", "import sqlalchemy", "workers.geometry.leak -> sqlalchemy"),
+        ("ontology/leak.py", "import service.app", "ontology.leak -> service.app"),
+        (
+            "workers/tasks/fabrication.py",
+            "import workers.tasks.ingest",
+            "workers.tasks.fabrication -> workers.tasks.ingest",
+        ),
+    ],
+)
+def test_each_contract_catches_its_violation(
+    tmp_path: Path, module: str, line: str, reported: str
+) -> None:
     copy = tmp_path / "repo"
-    for name in ("service", "workers", "migrations"):
+    for name in ("service", "workers", "migrations", "ontology"):
         shutil.copytree(REPO_ROOT / name, copy / name, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(REPO_ROOT / "pyproject.toml", copy / "pyproject.toml")
-    (copy / "workers" / "geometry" / "leak.py").write_text("import sqlalchemy\n")
+    target = copy / module
+    target.write_text((target.read_text() if target.exists() else "") + f"\n{line}\n")
     result = _lint_imports(copy)
     assert result.returncode != 0
-    assert "workers.geometry.leak -> sqlalchemy" in result.stdout
+    assert reported in result.stdout

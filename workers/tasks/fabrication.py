@@ -17,8 +17,8 @@ from workers.geometry.fabrication.export import preview_png, stl_bytes, threemf_
 from workers.geometry.fabrication.orders import Order, SourceSurface, fabricate
 from workers.geometry.fabrication.solid import DEFAULT_BUILD_VOLUME_MM, Unprintable
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
+from workers.job_inputs import MM_PER_UNIT, load_scan, ready_scan, scan_units
 from workers.runtime import JobContext, JobOutcome, run_job
-from workers.tasks.motifs import MM_PER_UNIT, load_scan, ready_scan, scan_units
 
 UNPRINTABLE = "The order cannot be printed"
 
