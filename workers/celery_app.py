@@ -29,6 +29,9 @@ TASK_MODULES = [
 ]
 
 
+ATOMIC_FILESYSTEM_TRANSPORT = "workers.filesystem_broker:Transport"
+
+
 def create_celery(settings: Settings) -> Celery:
     if settings.result_backend_url.startswith("file://"):
         Path(settings.result_backend_url.removeprefix("file://")).mkdir(parents=True, exist_ok=True)
@@ -49,6 +52,7 @@ def create_celery(settings: Settings) -> Celery:
         queue_dir = settings.broker_dir / "queue"
         queue_dir.mkdir(parents=True, exist_ok=True)
         (settings.broker_dir / "control").mkdir(parents=True, exist_ok=True)
+        app.conf.broker_transport = ATOMIC_FILESYSTEM_TRANSPORT  # whole messages only
         transport_options.update(
             data_folder_in=str(queue_dir),
             data_folder_out=str(queue_dir),
