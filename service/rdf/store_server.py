@@ -268,9 +268,8 @@ class _PipedResponse(StreamingResponse):
     """A streamed answer that stops its writer when it ends, however it ends.
 
     On a client's disconnect Starlette cancels the sending task and leaves the body's
-    generator suspended, to be closed whenever it is collected; the writer would meanwhile
-    evaluate on (measured: a 1 MB VALUES query ran to its end, 50-250 MB held, for every
-    client that left).
+    generator suspended, to be closed whenever it is collected; until then the writer would
+    hold its query and evaluate on as the send buffers drain.
     """
 
     def __init__(self, pipe: _Pipe, content: AsyncIterator[bytes]) -> None:
@@ -285,9 +284,10 @@ class _PipedResponse(StreamingResponse):
 
 
 def _give_back_memory() -> None:
-    """Return the freed heap to the system. A query over a large ``VALUES`` block (1 MB)
-    took 220 MB in this thread's malloc arena; glibc kept it all as resident memory after the
-    query ended (measured: 71 MB before, 291 MB after), `malloc_trim` gives it back."""
+    """Return the freed heap to the system: glibc keeps it resident after a large query.
+    Measured once, while cut answers still leaked their results: RSS 291 MB without it, 120 MB
+    with it, after the same attacks; with one malloc arena (`EmbeddedStoreProcess`) the RSS
+    is back at its start."""
     if _malloc_trim is not None:
         _malloc_trim(0)
 
@@ -381,10 +381,6 @@ def _triples(items: Iterable[Any]) -> list[ox.Triple]:
     return [item.triple if isinstance(item, ox.Quad) else item for item in items]
 
 
-def _in(triple: ox.Triple, graph: ox.NamedNode | ox.DefaultGraph) -> ox.Quad:
-    return ox.Quad(triple.subject, triple.predicate, triple.object, graph)
-
-
 def _replace(store: ox.Store, graph: ox.NamedNode, triples: list[ox.Triple]) -> None:
     """The graph's content replaced in one update, hence one transaction: readers see the
     old graph or the new one."""
@@ -414,16 +410,18 @@ async def store_endpoint(request: Request) -> Response:
                 return _text(404, f"no graph {graph}")
             await asyncio.to_thread(store.remove_graph, graph)
             return Response(status_code=204)
-        triples = _triples(_parse(await request.body(), _rdf_format(request)))
+        body, rdf_format = await request.body(), _rdf_format(request)
+        if request.method == "POST":  # added to the graph, in one transaction
+            await asyncio.to_thread(store.load, body, rdf_format, to_graph=graph)
+            return Response(status_code=204)
+        triples = _triples(_parse(body, rdf_format))
         if request.method == "PUT":
             if not isinstance(graph, ox.NamedNode):
                 return _text(400, "PUT replaces a named graph: give ?graph=IRI")
             existed = store.contains_named_graph(graph)
             await asyncio.to_thread(_replace, store, graph, triples)
             return Response(status_code=204 if existed else 201)
-        if request.method == "POST":
-            await asyncio.to_thread(store.extend, [_in(t, graph) for t in triples])
-            return Response(status_code=204)
+
     except (SyntaxError, ValueError, OSError) as exc:
         return _failure(exc)
     return _text(405, f"{request.method} is not a Graph Store Protocol method here")
@@ -502,9 +500,20 @@ def main(argv: list[str] | None = None) -> int:
     app = create_store_app(store, ServerOptions(args.union_default_graph, args.timeout_s))
     listener = bind_private_socket(args.socket)
     print(f"Listening for requests at unix:{args.socket}", flush=True)
-    uvicorn.run(app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off")
-    store.flush()
+    # uvicorn re-raises the SIGTERM it stopped on; under the default handler the process
+    # would die before the flush below (as `heritage serve` did before its cleanup)
+    signal.signal(signal.SIGTERM, _exit_on_signal)
+    try:
+        uvicorn.run(
+            app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off"
+        )
+    finally:
+        store.flush()
     return 0
+
+
+def _exit_on_signal(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 if __name__ == "__main__":
