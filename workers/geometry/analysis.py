@@ -3,7 +3,10 @@ descriptors (seed 001 §5). Pure: arrays in, arrays and bytes out; the task stor
 
 Saliency and the best view run on a quadric simplification (the paper's Fig. 8: saliency is
 insensitive to simplification), and the saliency is mapped back to every original vertex,
-so the coloured mesh and the descriptors belong to the scan as uploaded.
+so the coloured mesh and the descriptors belong to the scan as uploaded. The saliency is the
+displacement reading (:mod:`workers.geometry.displacement_saliency`): the literal reading
+does not survive simplification (Fig. 8 Spearman 0.00), the displacement reading does to
+about 0.7 (``docs/saliency.md``), so what is served above 100 k faces follows the shape.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ from workers.geometry.mesh_write import encode_ply
 from workers.geometry.pictures import png_bytes, saliency_colours, saliency_picture, thumbnail
 from workers.geometry.retrieval import flat_boundary_fraction, mould_probability
 from workers.geometry.retrieval_methods import DESCRIPTORS, AnalysedMesh, compute_descriptors
-from workers.geometry.saliency import DEFAULT_SCALES, DEFAULT_THRESHOLD, mesh_saliency
+from workers.geometry.displacement_saliency import displacement_scales
+from workers.geometry.saliency import DEFAULT_READING, mesh_saliency
 from workers.geometry.simplify import map_to_vertices, simplify
 from workers.geometry.views import BestView, best_view, render_best_view
 
@@ -116,7 +120,8 @@ def analyse_mesh(
 
     started = time.perf_counter()
     report(0.25, f"saliency on {len(small_vertices):,} vertices")
-    small_saliency = mesh_saliency(small_vertices, small_faces)
+    small_saliency = mesh_saliency(small_vertices, small_faces, reading=DEFAULT_READING)
+    scales = displacement_scales(small_vertices, small_faces)
     saliency = (
         small_saliency
         if len(small_vertices) == len(vertices) and np.array_equal(small_vertices, vertices)
@@ -152,8 +157,9 @@ def analyse_mesh(
         "faces": len(faces),
         "simplified": {"vertices": len(small_vertices), "faces": len(small_faces)},
         "saliency": {
-            "scales": DEFAULT_SCALES,
-            "threshold": DEFAULT_THRESHOLD,
+            "reading": DEFAULT_READING,
+            "scales": scales,
+            "threshold": 0.0,
             "min": float(saliency.min()) if len(saliency) else 0.0,
             "max": float(saliency.max()) if len(saliency) else 0.0,
             "mean": float(saliency.mean()) if len(saliency) else 0.0,

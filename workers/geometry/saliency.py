@@ -1,4 +1,13 @@
-"""Mesh saliency by the stochastic Laplacian (seed 001 §5.1, Algorithm 1).
+"""Mesh saliency by the stochastic Laplacian (seed 001 §5.1, Algorithm 1): two readings.
+
+:func:`mesh_saliency` dispatches on ``reading`` (:data:`READINGS`):
+
+- ``"displacement"`` (the default): the loss of detail of the vertex matrix ``P`` over the
+  k-ring hierarchy, as the paper's prose describes it
+  (:mod:`workers.geometry.displacement_saliency`). It follows the shape: Fig. 8 Spearman
+  about 0.7 where the literal reading scores 0.00 (``docs/saliency.md``).
+- ``"literal"``: Algorithm 1 exactly as written, below, kept so every earlier figure stays
+  reproducible. It compares transition matrices, which depend on the triangulation only.
 
 The algorithm, literally
 ------------------------
@@ -51,6 +60,8 @@ from workers.geometry.mesh_check import checked_faces, checked_vertices
 
 __all__ = [
     "DEFAULT_BLOCK_ROWS",
+    "DEFAULT_READING",
+    "READINGS",
     "DEFAULT_SCALES",
     "DEFAULT_THRESHOLD",
     "EDGE_FLOOR_FRACTION",
@@ -60,10 +71,14 @@ __all__ = [
     "stochastic_laplacian",
 ]
 
-#: Number of scales ``K`` (``F(1) .. F(K)``). Chosen by measurement: see docs/saliency.md.
+#: The readings of Algorithm 1 :func:`mesh_saliency` knows (see the module notes).
+READINGS: tuple[str, ...] = ("displacement", "literal")
+#: The reading the analysis serves.
+DEFAULT_READING: str = "displacement"
+#: Number of scales ``K`` of the literal reading (``F(1) .. F(K)``). See docs/saliency.md.
 DEFAULT_SCALES: int = 5
-#: Precision ``λ``: entries of a normalised row below it are set to zero. Chosen by
-#: measurement: see docs/saliency.md.
+#: Precision ``λ`` of the literal reading: entries of a normalised row below it are set to
+#: zero. Chosen by measurement: see docs/saliency.md.
 DEFAULT_THRESHOLD: float = 0.03
 #: Rows per block handed to a worker in turn (granularity of the parallel split only).
 DEFAULT_BLOCK_ROWS: int = 2048
@@ -411,8 +426,9 @@ def mesh_saliency(
     vertices: np.ndarray,
     faces: np.ndarray,
     *,
-    scales: int = DEFAULT_SCALES,
-    threshold: float = DEFAULT_THRESHOLD,
+    reading: str = DEFAULT_READING,
+    scales: int | None = None,
+    threshold: float | None = None,
     block_rows: int = DEFAULT_BLOCK_ROWS,
     threads: int | None = None,
 ) -> np.ndarray:
@@ -424,16 +440,22 @@ def mesh_saliency(
         Vertex positions. The result is invariant to rigid motion and uniform scale.
     faces : (m, 3) int
         Triangles as vertex indices in ``[0, n)``; duplicates count once.
-    scales : int, default DEFAULT_SCALES
-        ``K >= 2``: the saliency sums the difference maps ``D(2) .. D(K)``.
-    threshold : float, default DEFAULT_THRESHOLD
-        The precision ``λ`` in ``[0, 1)``: after each step, entries of a normalised row
-        strictly below it are set to zero (no renormalisation follows).
+    reading : {"displacement", "literal"}, default DEFAULT_READING
+        Which reading of Algorithm 1 (module notes).
+    scales : int, optional
+        ``K >= 2``. ``None``: :data:`DEFAULT_SCALES` for the literal reading, chosen from the
+        surface for the displacement reading
+        (:func:`workers.geometry.displacement_saliency.displacement_scales`).
+    threshold : float, optional
+        The precision ``λ`` in ``[0, 1)`` of the literal reading (``None``:
+        :data:`DEFAULT_THRESHOLD`): after each step, entries of a normalised row strictly below
+        it are set to zero (no renormalisation follows). The displacement reading keeps every
+        entry; only ``None`` or 0 are accepted for it.
     block_rows : int, default DEFAULT_BLOCK_ROWS
-        Rows per block handed to a worker in turn; does not change the result.
+        Literal reading: rows per block handed to a worker in turn; does not change the result.
     threads : int, optional
-        Worker threads (more than numba's ``NUMBA_NUM_THREADS`` are clipped to it). ``None``
-        uses numba's current setting. Does not change the result.
+        Literal reading: worker threads (more than numba's ``NUMBA_NUM_THREADS`` are clipped
+        to it). ``None`` uses numba's current setting. Does not change the result.
 
     Returns
     -------
@@ -444,9 +466,9 @@ def mesh_saliency(
     Raises
     ------
     ValueError
-        For arrays of the wrong shape or type, non-finite vertices, out-of-range indices,
-        ``scales < 2``, ``threshold`` outside ``[0, 1)``, ``block_rows < 1`` or
-        ``threads < 1``.
+        For an unknown reading, arrays of the wrong shape or type, non-finite vertices,
+        out-of-range indices, ``scales < 2``, ``threshold`` outside ``[0, 1)`` (or non-zero for
+        the displacement reading), ``block_rows < 1`` or ``threads < 1``.
 
     References
     ----------
@@ -457,9 +479,19 @@ def mesh_saliency(
        the motif segmentation extends the HKS by "one extra dimension of saliency" (by
        the method of [SLMR14] there; the project uses this one).
     """
+    if reading not in READINGS:
+        raise ValueError(f"reading must be one of {', '.join(READINGS)}, not {reading!r}")
+    if reading == "displacement":
+        if threshold not in (None, 0, 0.0):
+            raise ValueError("the displacement reading keeps every entry: threshold must be 0")
+        # imported here: that module builds on this one's Laplacian
+        from workers.geometry.displacement_saliency import displacement_saliency
+
+        return displacement_saliency(vertices, faces, scales=scales)
     maps = difference_maps(
-        vertices, faces, scales=scales, threshold=threshold, block_rows=block_rows,
-        threads=threads,
+        vertices, faces, scales=DEFAULT_SCALES if scales is None else scales,
+        threshold=DEFAULT_THRESHOLD if threshold is None else threshold,
+        block_rows=block_rows, threads=threads,
     )  # fmt: skip
     return maps.sum(axis=1)
 

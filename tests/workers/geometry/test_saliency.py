@@ -1,10 +1,12 @@
-"""Tests for workers.geometry.saliency: Algorithm 1 of seed 001 §5.1 (stochastic Laplacian).
+"""Tests for workers.geometry.saliency: Algorithm 1 of seed 001 §5.1, the literal reading.
 
 The numba kernel is checked against a dense numpy implementation of the algorithm written
 here from the paper, literally (full n x n matrices), on small meshes.
 """
 
 from __future__ import annotations
+
+from functools import partial
 
 import numpy as np
 import pytest
@@ -19,6 +21,9 @@ from workers.geometry.saliency import (
     mesh_saliency,
     stochastic_laplacian,
 )
+
+# Everything here is the literal reading; the displacement reading has its own test module.
+literal_saliency = partial(mesh_saliency, reading="literal")
 
 # --------------------------------------------------------------------------- reference
 
@@ -108,7 +113,7 @@ MESHES = {
 def test_matches_the_dense_reference(name: str, scales: int, threshold: float) -> None:
     vertices, faces = MESHES[name]()
     expected = dense_saliency(vertices, faces, scales, threshold)
-    got = mesh_saliency(vertices, faces, scales=scales, threshold=threshold)
+    got = literal_saliency(vertices, faces, scales=scales, threshold=threshold)
     assert got.shape == (len(vertices),) and got.dtype == np.float64
     assert np.abs(got - expected).max() <= 1e-9 * expected.max()
 
@@ -122,7 +127,7 @@ def test_difference_maps_sum_to_the_saliency() -> None:
     vertices, faces = MESHES["icosphere"]()
     maps = difference_maps(vertices, faces, scales=5, threshold=1e-3)
     assert maps.shape == (len(vertices), 4)
-    saliency = mesh_saliency(vertices, faces, scales=5, threshold=1e-3)
+    saliency = literal_saliency(vertices, faces, scales=5, threshold=1e-3)
     np.testing.assert_allclose(maps.sum(axis=1), saliency, rtol=1e-14)
 
 
@@ -145,11 +150,11 @@ def test_isolated_vertices_have_empty_rows_and_zero_saliency() -> None:
     vertices, faces = _with_isolated_vertex()
     lhat = stochastic_laplacian(vertices, faces)
     assert lhat[len(vertices) - 1].nnz == 0
-    s = mesh_saliency(vertices, faces)
+    s = literal_saliency(vertices, faces)
     assert s[-1] == 0.0 and (s[:-1] > 0).all() and np.isfinite(s).all()
     # no faces at all: every vertex is isolated
-    assert (mesh_saliency(vertices, np.empty((0, 3), dtype=int)) == 0).all()
-    assert mesh_saliency(np.empty((0, 3)), np.empty((0, 3), dtype=int)).shape == (0,)
+    assert (literal_saliency(vertices, np.empty((0, 3), dtype=int)) == 0).all()
+    assert literal_saliency(np.empty((0, 3)), np.empty((0, 3), dtype=int)).shape == (0,)
 
 
 def test_duplicate_faces_and_edges_count_once() -> None:
@@ -157,7 +162,7 @@ def test_duplicate_faces_and_edges_count_once() -> None:
     faces = mesh.faces
     doubled = np.vstack([faces, faces[::-1], faces[:50, ::-1]])  # repeated, and flipped
     np.testing.assert_array_equal(
-        mesh_saliency(mesh.vertices, doubled), mesh_saliency(mesh.vertices, faces)
+        literal_saliency(mesh.vertices, doubled), literal_saliency(mesh.vertices, faces)
     )
 
 
@@ -167,26 +172,26 @@ def test_all_coincident_vertices_give_equal_weights() -> None:
     lhat = stochastic_laplacian(vertices, faces).toarray()
     assert np.isfinite(lhat).all()
     expected = dense_saliency(vertices, faces, DEFAULT_SCALES, DEFAULT_THRESHOLD)
-    np.testing.assert_allclose(mesh_saliency(vertices, faces), expected, rtol=1e-12)
+    np.testing.assert_allclose(literal_saliency(vertices, faces), expected, rtol=1e-12)
 
 
 def test_block_size_and_threads_do_not_change_the_result() -> None:
     mesh = _moulding(3000)
-    reference = mesh_saliency(mesh.vertices, mesh.faces, threads=1)
+    reference = literal_saliency(mesh.vertices, mesh.faces, threads=1)
     for block_rows in (1, 7, 256, 10**6):
         for threads in (1, 2, 64):
-            got = mesh_saliency(mesh.vertices, mesh.faces, block_rows=block_rows, threads=threads)
+            got = literal_saliency(mesh.vertices, mesh.faces, block_rows=block_rows, threads=threads)
             np.testing.assert_array_equal(got, reference)
 
 
 def test_invariant_to_rigid_motion_and_uniform_scale() -> None:
     mesh = _moulding(2000)
-    reference = mesh_saliency(mesh.vertices, mesh.faces)
+    reference = literal_saliency(mesh.vertices, mesh.faces)
     rng = np.random.default_rng(11)
     rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     for scale in (1.0, 3.7, 1e-3, 250.0):
         moved = scale * (mesh.vertices @ rotation.T) + rng.uniform(-500, 500, 3)
-        got = mesh_saliency(moved, mesh.faces)
+        got = literal_saliency(moved, mesh.faces)
         assert np.abs(got - reference).max() <= 1e-9 * reference.max()
 
 
@@ -222,7 +227,7 @@ def _relief_masks(kind: str, target: int) -> tuple[np.ndarray, np.ndarray, np.nd
 def test_egg_and_dart_lights_up() -> None:
     # measured (docs/saliency.md): ornament / plain mean 1.31, top-tenth lift 2.8
     vertices, faces, ornament, plain = _relief_masks("moulding", 40_000)
-    s = mesh_saliency(vertices, faces)
+    s = literal_saliency(vertices, faces)
     assert ornament.sum() > 1000 and plain.sum() > 5000
     assert s[ornament].mean() > 1.2 * s[plain].mean()
     # the most salient tenth of the mesh is ornament far more often than chance
@@ -233,7 +238,7 @@ def test_egg_and_dart_lights_up() -> None:
 def test_a_moulds_flat_rims_stay_low() -> None:
     # measured (docs/saliency.md): rim / ornament mean 0.80
     vertices, faces, ornament, rims = _relief_masks("mould", 40_000)
-    s = mesh_saliency(vertices, faces)
+    s = literal_saliency(vertices, faces)
     assert rims.sum() > 5000
     assert s[rims].mean() < 0.9 * s[ornament].mean()
     assert np.median(s[rims]) < np.median(s[ornament])
@@ -241,7 +246,7 @@ def test_a_moulds_flat_rims_stay_low() -> None:
 
 def test_log_saliency_is_safe_for_zeros() -> None:
     vertices, faces = _with_isolated_vertex()
-    s = mesh_saliency(vertices, faces)
+    s = literal_saliency(vertices, faces)
     shown = log_saliency(s)
     assert np.isfinite(shown).all()
     np.testing.assert_allclose(shown[:-1], np.log(s[:-1]))
@@ -283,7 +288,7 @@ _F = np.array([[0, 1, 2], [1, 3, 2]])
 )
 def test_bad_input_is_refused_with_a_reason(vertices, faces, kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
-        mesh_saliency(vertices, faces, **kwargs)
+        literal_saliency(vertices, faces, **kwargs)
 
 
 def test_laplacian_validates_too() -> None:

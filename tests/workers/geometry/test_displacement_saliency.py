@@ -1,0 +1,162 @@
+"""The displacement reading of seed 001 §5.1 (workers.geometry.displacement_saliency).
+
+What it must do that the literal reading does not: follow the surface, not the triangles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+from scipy.stats import spearmanr
+
+from workers.geometry.displacement_saliency import (
+    MAX_SCALES,
+    displacement_saliency,
+    displacement_scales,
+    stochastic_matrix,
+)
+from workers.geometry.saliency import READINGS, mesh_saliency
+from workers.geometry.simplify import map_to_vertices, simplify
+
+
+def jittered_sheet(n: int = 60, seed: int = 0, jitter: float = 0.35) -> tuple[np.ndarray, ...]:
+    """A unit square sampled on a jittered grid, Delaunay-triangulated: irregular triangles."""
+    rng = np.random.default_rng(seed)
+    u, w = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    xy = np.column_stack([u.ravel(), w.ravel()])
+    inner = (xy > 0).all(axis=1) & (xy < 1).all(axis=1)
+    xy[inner] += rng.uniform(-jitter, jitter, (inner.sum(), 2)) / (n - 1)
+    faces = Delaunay(xy).simplices.astype(np.int64)
+    return np.column_stack([xy, np.zeros(len(xy))]), faces
+
+
+def bent(vertices: np.ndarray) -> np.ndarray:
+    """The sheet with a smooth bend across x = 0.5 (flat on both sides)."""
+    out = vertices.copy()
+    out[:, 2] = 0.15 * np.tanh((vertices[:, 0] - 0.5) / 0.05)
+    return out
+
+
+def interior(vertices: np.ndarray, margin: float = 0.15) -> np.ndarray:
+    return ((vertices[:, :2] > margin) & (vertices[:, :2] < 1 - margin)).all(axis=1)
+
+
+def test_a_flat_sheet_has_no_salient_point_whatever_its_triangles() -> None:
+    v, f = jittered_sheet()
+    flat = displacement_saliency(v, f)
+    curved = displacement_saliency(bent(v), f)
+    # the literal reading varies by about 30 % of its mean here (edge lengths only)
+    literal = mesh_saliency(v, f, reading="literal")
+    assert literal[interior(v)].std() / literal[interior(v)].mean() > 0.1
+    assert np.abs(flat).max() < 1e-9 * curved.mean()
+
+
+def test_a_bent_sheet_is_salient_where_it_bends() -> None:
+    v, f = jittered_sheet()
+    s = displacement_saliency(bent(v), f)
+    x = v[:, 0]
+    bend = (np.abs(x - 0.5) < 0.05) & interior(v, 0.1)
+    flat = (np.abs(x - 0.5) > 0.3) & interior(v, 0.1)
+    assert s[bend].min() > 5 * np.median(s[flat])
+    # the literal reading does not see the bend: rolling the sheet leaves it nearly unchanged
+    literal_flat = mesh_saliency(v, f, reading="literal")
+    literal_bent = mesh_saliency(bent(v), f, reading="literal")
+    assert np.corrcoef(literal_flat, literal_bent)[0, 1] > 0.9
+
+
+def test_two_triangulations_of_one_surface_agree() -> None:
+    a_v, a_f = jittered_sheet(seed=1)
+    b_v, b_f = jittered_sheet(seed=2)
+    a = displacement_saliency(bent(a_v), a_f)
+    b = displacement_saliency(bent(b_v), b_f)
+    on_b = map_to_vertices(b, bent(b_v), bent(a_v))
+    keep = interior(a_v, 0.1)
+    assert spearmanr(a[keep], on_b[keep])[0] > 0.8
+    literal_a = mesh_saliency(bent(a_v), a_f, reading="literal")
+    literal_b = mesh_saliency(bent(b_v), b_f, reading="literal")
+    literal_on_b = map_to_vertices(literal_b, bent(b_v), bent(a_v))
+    assert spearmanr(literal_a[keep], literal_on_b[keep])[0] < 0.5
+
+
+def test_it_survives_a_ten_percent_simplification(sphere_with_bumps) -> None:
+    v, f = sphere_with_bumps
+    full = displacement_saliency(v, f)
+    small_v, small_f = simplify(v, f, target_faces=len(f) // 10)
+    mapped = map_to_vertices(displacement_saliency(small_v, small_f), small_v, v)
+    assert spearmanr(full, mapped)[0] > 0.6
+
+
+@pytest.fixture
+def sphere_with_bumps() -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    v = np.asarray(sphere.vertices)
+    bumps = 1 + 0.08 * np.sin(6 * v[:, 0]) * np.sin(6 * v[:, 1]) * np.sin(6 * v[:, 2])
+    return v * bumps[:, None], np.asarray(sphere.faces, dtype=np.int64)
+
+
+def test_invariant_to_rigid_motion_and_scale(sphere_with_bumps) -> None:
+    v, f = sphere_with_bumps
+    reference = displacement_saliency(v, f)
+    angle = 0.7
+    rotation = np.array(
+        [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+    )
+    moved = 250.0 * v @ rotation.T + [1e4, -3e3, 7.0]
+    np.testing.assert_allclose(displacement_saliency(moved, f), reference, rtol=1e-6, atol=1e-9)
+
+
+def test_k_follows_the_resolution_and_is_bounded(sphere_with_bumps) -> None:
+    v, f = sphere_with_bumps
+    small_v, small_f = simplify(v, f, target_faces=len(f) // 10)
+    fine, coarse = displacement_scales(v, f), displacement_scales(small_v, small_f)
+    # ten times the vertices: about ten times the steps for the same patch (within QSlim's
+    # uneven triangles)
+    assert 5 <= fine / coarse <= 20
+    assert 2 <= coarse and fine <= MAX_SCALES
+    assert displacement_scales(v, f, max_scales=3) == 3
+
+
+def test_rows_of_the_walk_are_distributions() -> None:
+    v, f = jittered_sheet(10)
+    walk = stochastic_matrix(v, f)
+    np.testing.assert_allclose(np.asarray(walk.sum(axis=1)).ravel(), 1.0)
+    assert (walk.data > 0).all()
+
+
+def test_degenerate_input_gives_zeros() -> None:
+    v, f = jittered_sheet(5)
+    with_isolated = np.vstack([v, [[5.0, 5.0, 5.0]]])
+    s = displacement_saliency(with_isolated, f)
+    assert s[-1] == 0 and np.isfinite(s).all()
+    assert (displacement_saliency(v, np.empty((0, 3), dtype=np.int64)) == 0).all()
+    assert displacement_saliency(np.empty((0, 3)), np.empty((0, 3), dtype=np.int64)).shape == (0,)
+    point = np.zeros((3, 3))
+    assert (displacement_saliency(point, np.array([[0, 1, 2]])) == 0).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"scales": 1}, "scales must be an integer >= 2"),
+        ({"scales": 2.5}, "scales must be an integer >= 2"),
+        ({"max_scales": True}, "max_scales"),
+    ],
+)
+def test_bad_parameters_are_refused(kwargs, message) -> None:
+    v, f = jittered_sheet(5)
+    with pytest.raises(ValueError, match=message):
+        displacement_saliency(v, f, **kwargs)
+
+
+def test_mesh_saliency_dispatches_on_the_reading() -> None:
+    v, f = jittered_sheet(12)
+    curved = bent(v)
+    assert set(READINGS) == {"displacement", "literal"}
+    np.testing.assert_array_equal(mesh_saliency(curved, f), displacement_saliency(curved, f))
+    with pytest.raises(ValueError, match="reading must be one of"):
+        mesh_saliency(curved, f, reading="cotangent")
+    with pytest.raises(ValueError, match="threshold must be 0"):
+        mesh_saliency(curved, f, threshold=0.03)
