@@ -17,11 +17,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from workers.geometry.displacement_saliency import displacement_scales
 from workers.geometry.mesh_write import encode_ply
 from workers.geometry.pictures import png_bytes, saliency_colours, saliency_picture, thumbnail
 from workers.geometry.retrieval import flat_boundary_fraction, mould_probability
 from workers.geometry.retrieval_methods import DESCRIPTORS, AnalysedMesh, compute_descriptors
-from workers.geometry.displacement_saliency import displacement_scales
 from workers.geometry.saliency import DEFAULT_READING, mesh_saliency
 from workers.geometry.simplify import map_to_vertices, simplify
 from workers.geometry.views import BestView, best_view, render_best_view

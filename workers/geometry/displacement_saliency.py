@@ -34,8 +34,9 @@ Three choices the paper does not make, each measured (``bench/bench_fig8.py``):
   tangentially towards short edges (a known property of umbrella smoothing, Desbrun et al.
   1999); that drift is the triangulation again. Projected on the vertex normal, a flat sheet
   has no displacement at all, whatever its triangulation.
-- **Per unit of spread**: ``𝓘_i`` is divided by the variance of row ``i`` of ``F(K)``, the squared
-  radius of the patch the walk covered (in units of the vertices' RMS distance from their centroid, so it is unitless).
+- **Per unit of spread**: ``𝓘_i`` is divided by the variance of row ``i`` of ``F(K)``, the
+  squared radius of the patch the walk covered (lengths in units of the vertices' RMS distance
+  from their centroid, so it is unitless).
   The normal displacement of a walk of spread ``σ`` on a surface of mean curvature ``H`` is about
   ``σ² H``, so the quotient reads as curvature at the scale of the patch: it no longer grows
   where the triangles are large.
@@ -172,8 +173,9 @@ def displacement_saliency(
     -------
     (n,) float64
         ``sum_{k=2..K} |n_i · (P(k)_i - P(k-1)_i)|`` divided by the variance of row ``i`` of
-        ``F(K)``, lengths in units of the vertices' RMS distance from their centroid: ``>= 0``, 0 for isolated and
-        unreferenced vertices and wherever the surface is flat over the whole patch.
+        ``F(K)``, lengths in units of the vertices' RMS distance from their centroid: ``>= 0``,
+        0 for isolated and unreferenced vertices and wherever the surface is flat over the
+        whole patch.
 
     Raises
     ------

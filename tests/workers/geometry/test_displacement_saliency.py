@@ -115,7 +115,7 @@ def test_k_follows_the_resolution_and_is_bounded(sphere_with_bumps) -> None:
     # ten times the vertices: about ten times the steps for the same patch (within QSlim's
     # uneven triangles)
     assert 5 <= fine / coarse <= 20
-    assert 2 <= coarse and fine <= MAX_SCALES
+    assert coarse >= 2 and fine <= MAX_SCALES
     assert displacement_scales(v, f, max_scales=3) == 3
 
 

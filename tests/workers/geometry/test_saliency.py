@@ -180,7 +180,9 @@ def test_block_size_and_threads_do_not_change_the_result() -> None:
     reference = literal_saliency(mesh.vertices, mesh.faces, threads=1)
     for block_rows in (1, 7, 256, 10**6):
         for threads in (1, 2, 64):
-            got = literal_saliency(mesh.vertices, mesh.faces, block_rows=block_rows, threads=threads)
+            got = literal_saliency(
+                mesh.vertices, mesh.faces, block_rows=block_rows, threads=threads
+            )
             np.testing.assert_array_equal(got, reference)
 
 
