@@ -29,6 +29,8 @@ class Scan(Base):
     status: Mapped[str] = mapped_column(String(16), index=True, default=ScanStatus.pending)
     reason: Mapped[str | None] = mapped_column(Text)
     declared_units: Mapped[str | None] = mapped_column(String(16))
+    # "+x" .. "-z" as a curator set it; None: the file's convention or an estimate
+    up_axis: Mapped[str | None] = mapped_column(String(2))
 
     vertex_count: Mapped[int | None] = mapped_column(BigInteger)
     face_count: Mapped[int | None] = mapped_column(BigInteger)

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request, Response, status
+from fastapi import APIRouter, Body, Query, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 from rdflib import Graph
@@ -23,7 +23,7 @@ from service.graphs.kinds import SCAN
 from service.jobs.schemas import JobOut
 from service.linked_data import NEGOTIATED_RESPONSES, represent
 from service.scans.models import ScanStatus
-from service.scans.schemas import ScanOut, ScanPage
+from service.scans.schemas import ScanOut, ScanPage, ScanPatch
 from service.scans.upload import mesh_upload_body, receive_upload
 from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
@@ -133,6 +133,30 @@ def get_scan_file(
         filename=scan.filename,
         headers={"ETag": f'"{scan.sha256}"'},
     )
+
+
+@router.patch(
+    "/{scan_id}",
+    response_model=ScanOut,
+    responses=problem_responses(*WRITE_ERRORS, Invalid),
+)
+def patch_scan(
+    scan_id: str,
+    session: SessionDep,
+    scans: ScansDep,
+    _: CuratorKey,
+    response: Response,
+    patch: Annotated[ScanPatch, Body()],
+) -> ScanOut:
+    """Set what a curator knows about the file: its up axis. A change re-runs the analysis
+    of an analysed scan (its job is linked as `analysis_job` and in `Location`)."""
+    job = scans.set_up_axis(scan_id, patch.up_axis)
+    session.commit()  # and the job published
+    out = ScanOut.of(scans.get(scan_id))
+    if job is not None:
+        out.links["analysis_job"] = f"/jobs/{job.id}"
+        response.headers["Location"] = f"/jobs/{job.id}"
+    return out
 
 
 @router.post(

@@ -1,9 +1,9 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field
 
 from service.scans.models import Scan, ScanStatus
 
@@ -17,6 +17,10 @@ class ScanOut(BaseModel):
     status: ScanStatus
     reason: str | None
     declared_units: str | None
+    up_axis: str | None = Field(
+        description="The up axis a curator set; null: the file's convention (glTF: +y) or an "
+        "estimate, reported by the analysis as `up_axis`"
+    )
     vertex_count: int | None
     face_count: int | None
     bbox_min: list[float] | None
@@ -49,6 +53,7 @@ class ScanOut(BaseModel):
             status=ScanStatus(scan.status),
             reason=scan.reason,
             declared_units=scan.declared_units,
+            up_axis=scan.up_axis,
             vertex_count=scan.vertex_count,
             face_count=scan.face_count,
             bbox_min=scan.bbox_min,
@@ -70,3 +75,14 @@ class ScanPage(BaseModel):
     total: int
     limit: int
     offset: int
+
+
+class ScanPatch(BaseModel):
+    """What a curator may change on a scan (a JSON merge patch)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    up_axis: Literal["+x", "-x", "+y", "-y", "+z", "-z", "auto"] = Field(
+        description="Which way is up in the file; `auto` for the file's convention or the "
+        "estimate. A change queues a new analysis, so the pictures are drawn upright."
+    )

@@ -13,7 +13,7 @@ from service.errors import Conflict, Invalid, InvalidMesh, NotFound, Unsupported
 from service.graphs.kinds import SCAN
 from service.graphs.repository import OutboxRepository
 from service.jobs.dispatch import JobDispatcher
-from service.jobs.kinds import INGEST
+from service.jobs.kinds import ANALYSIS, INGEST
 from service.jobs.models import Job, JobStatus
 from service.jobs.repository import JobRepository
 from service.jobs.service import JobService
@@ -29,6 +29,7 @@ from workers.geometry.mesh_io import (
     sniff,
 )
 from workers.geometry.units import DECLARABLE_UNITS
+from workers.geometry.up_axis import UP_AXES
 
 log = logging.getLogger(__name__)
 KNOWN_UNITS = DECLARABLE_UNITS
@@ -75,6 +76,11 @@ class ScanService:
             units = upload.fields.get("units") or None
             if units is not None and units not in KNOWN_UNITS:
                 raise Invalid(f"units must be one of {', '.join(KNOWN_UNITS)}, not {units!r}")
+            up_axis = upload.fields.get("up_axis") or None
+            if up_axis is not None and up_axis not in (*UP_AXES, "auto"):
+                raise Invalid(
+                    f"up_axis must be one of {', '.join(UP_AXES)} or auto, not {up_axis!r}"
+                )
             try:
                 fmt = format_from_filename(upload.filename)
             except UnsupportedFormatError as exc:
@@ -102,6 +108,7 @@ class ScanService:
         staged = upload.staged
         fmt = self.check_upload(upload)
         units = upload.fields.get("units") or None
+        up_axis = upload.fields.get("up_axis") or None
         try:
             existing = self.scans.by_sha256(staged.sha256)
             if existing is not None:
@@ -115,6 +122,7 @@ class ScanService:
                         format=fmt,
                         size_bytes=staged.size,
                         declared_units=units,
+                        up_axis=None if up_axis == "auto" else up_axis,
                         status=ScanStatus.pending,
                     )
                 )
@@ -156,6 +164,20 @@ class ScanService:
         self, *, status: str | None, fmt: str | None, limit: int, offset: int
     ) -> tuple[Sequence[Scan], int]:
         return self.scans.page(status=status, fmt=fmt, limit=limit, offset=offset)
+
+    def set_up_axis(self, scan_id: str, up_axis: str) -> Job | None:
+        """Set (or, with ``"auto"``, clear) the curator's up axis. If it changed and the scan
+        was analysed before, a new analysis is queued (published once the caller commits) so
+        its pictures are drawn upright; that job is returned."""
+        scan = self.get(scan_id)
+        wanted = None if up_axis == "auto" else up_axis
+        if wanted == scan.up_axis:
+            return None
+        scan.up_axis = wanted
+        jobs = JobRepository(self.session)
+        if scan.status != ScanStatus.ready or jobs.latest_for_scan(scan.id, ANALYSIS.name) is None:
+            return None
+        return self.jobs.create(ANALYSIS.name, scan_id=scan.id)
 
     def reingest(self, scan_id: str) -> Job:
         """Queue a fresh ingest (published once the caller commits), or return the one

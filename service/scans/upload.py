@@ -13,6 +13,7 @@ from starlette.requests import ClientDisconnect, Request
 from service.blobs import BlobStore, StagedBlob
 from service.errors import Invalid, PayloadTooLarge, UnsupportedMediaType
 from workers.geometry.units import DECLARABLE_UNITS
+from workers.geometry.up_axis import UP_AXES
 
 FILE_FIELD = "file"
 MAX_TEXT_FIELD_BYTES = 64 * 1024
@@ -34,6 +35,12 @@ def mesh_upload_body(file_description: str, **fields: dict[str, Any]) -> dict[st
             "type": "string",
             "enum": list(DECLARABLE_UNITS),
             "description": "Length unit of the coordinates, if known",
+        },
+        "up_axis": {
+            "type": "string",
+            "enum": [*UP_AXES, "auto"],
+            "description": "Which way is up in the file, if known (default auto: glTF's +y, "
+            "else estimated from the shape); the pictures are drawn with it up",
         },
         **fields,
     }

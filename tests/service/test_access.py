@@ -43,6 +43,7 @@ PUBLIC_READS = {
 PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/scans"): Permission.write_collection,
     ("DELETE", "/scans/{scan_id}"): Permission.write_collection,
+    ("PATCH", "/scans/{scan_id}"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/ingest"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/analyses"): Permission.analyse,
     ("POST", "/objects/{object_id}/suggestions"): Permission.analyse,

@@ -156,3 +156,53 @@ def test_every_upload_is_analysed_by_the_embedded_worker(
         assert png.status_code == 200 and png.headers["content-type"] == "image/png"
     finally:
         serve.stop()
+
+
+def test_the_up_axis_is_set_on_upload_and_by_patch_and_redraws_the_pictures(
+    client: TestClient, auth: Auth, worker, moulding_file: Path
+) -> None:  # type: ignore[no-untyped-def]
+    refused = upload(client, auth, moulding_file, up_axis="sideways")
+    assert refused.status_code == 422, refused.text
+    assert refused.headers["content-type"] == "application/problem+json"
+    assert "up_axis must be one of" in refused.json()["detail"]
+
+    scan = upload(client, auth, moulding_file, up_axis="-y").json()
+    assert scan["up_axis"] == "-y"
+    scan_id = scan["id"]
+    assert wait_ingested(client, scan_id)["status"] == "ready"
+
+    # not analysed yet: the patch only records it
+    patched = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json={"up_axis": "auto"})
+    assert patched.status_code == 200, patched.text
+    assert patched.json()["up_axis"] is None and "analysis_job" not in patched.json()["links"]
+    for body, status in (({"up_axis": "up"}, 422), ({"units": "mm"}, 422), ({}, 422)):
+        response = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json=body)
+        assert response.status_code == status, (body, response.text)
+        assert response.headers["content-type"] == "application/problem+json"
+    anonymous = client.patch(f"/scans/{scan_id}", json={"up_axis": "+x"})
+    assert anonymous.status_code == 401
+    assert (
+        client.patch("/scans/nope", headers=auth("curator"), json={"up_axis": "+x"}).status_code
+        == 404
+    )
+
+    job = _wait_job(
+        client, client.post(f"/scans/{scan_id}/analyses", headers=auth("researcher")).json()["id"]
+    )
+    assert job["status"] == "succeeded", job
+    summary = client.get(f"/scans/{scan_id}/analysis").json()["summary"]
+    assert summary["up_axis"]["axis"] == "+z" and summary["up_axis"]["source"] == "estimate"
+    camera_before = summary["best_view"]["camera"]["up"]
+
+    # analysed: a change queues a new analysis, drawn with the curator's axis
+    patched = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json={"up_axis": "-z"})
+    assert patched.status_code == 200 and patched.json()["up_axis"] == "-z"
+    job_link = patched.json()["links"]["analysis_job"]
+    assert patched.headers["location"] == job_link
+    assert _wait_job(client, job_link.rsplit("/", 1)[1])["status"] == "succeeded"
+    summary = client.get(f"/scans/{scan_id}/analysis").json()["summary"]
+    assert summary["up_axis"] == {"axis": "-z", "source": "curator", "reason": "set on the scan"}
+    assert summary["best_view"]["camera"]["up"] != camera_before
+    # the same value again changes nothing and queues nothing
+    again = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json={"up_axis": "-z"})
+    assert "analysis_job" not in again.json()["links"]

@@ -24,6 +24,7 @@ from workers.geometry.retrieval import flat_boundary_fraction, mould_probability
 from workers.geometry.retrieval_methods import DESCRIPTORS, AnalysedMesh, compute_descriptors
 from workers.geometry.saliency import DEFAULT_READING, mesh_saliency
 from workers.geometry.simplify import map_to_vertices, simplify
+from workers.geometry.up_axis import UpAxis, estimate_up_axis
 from workers.geometry.views import BestView, best_view, render_best_view
 
 __all__ = ["MeshAnalysis", "analyse_mesh"]
@@ -63,6 +64,7 @@ def analyse_mesh(
     target_faces: int = 100_000,
     viewpoints: int = 300,
     view_size: int = 256,
+    up: UpAxis | None = None,
     progress: Progress | None = None,
 ) -> MeshAnalysis:
     """Analyse one scan.
@@ -84,6 +86,9 @@ def analyse_mesh(
         Candidate viewpoints for the best view (the paper uses 300).
     view_size : int
         Side of the best-view image in pixels.
+    up : UpAxis, optional
+        Which way is up (:func:`workers.geometry.up_axis.resolve_up_axis`); the pictures are
+        drawn with it pointing up. ``None``: estimated from the shape.
     progress : callable(fraction, message), optional
         Called with a fraction in [0, 1] and a message before each stage.
 
@@ -131,7 +136,10 @@ def analyse_mesh(
 
     started = time.perf_counter()
     report(0.5, f"best view over {viewpoints} viewpoints")
-    best = best_view(small_vertices, small_faces, small_saliency, viewpoints=viewpoints)
+    up = up or estimate_up_axis(vertices, faces)
+    best = best_view(
+        small_vertices, small_faces, small_saliency, viewpoints=viewpoints, up=up.vector
+    )
     timed("best_view_s", started)
 
     started = time.perf_counter()
@@ -164,6 +172,7 @@ def analyse_mesh(
             "max": float(saliency.max()) if len(saliency) else 0.0,
             "mean": float(saliency.mean()) if len(saliency) else 0.0,
         },
+        "up_axis": up._asdict(),
         "best_view": {
             "index": int(best.index),
             "viewpoints": viewpoints,

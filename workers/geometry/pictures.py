@@ -87,12 +87,17 @@ def colour_map(levels: ArrayLike) -> NDArray[np.uint8]:
     return out
 
 
+#: Decades of saliency shown below its 99th percentile (lower values take the lowest colour).
+DISPLAY_DECADES: float = 3.0
+
+
 def saliency_levels(
     saliency: ArrayLike, *, percentiles: tuple[float, float] = (2, 98)
 ) -> NDArray[np.float64]:
     """Per-vertex saliency to [0, 1]: log, then the given percentiles stretched to 0 and 1.
 
-    Zeros are lifted to the smallest positive saliency before the log; when the percentiles
+    Values are lifted to the smallest positive saliency, and to :data:`DISPLAY_DECADES` below
+    the 99th percentile, before the log; when the percentiles
     coincide (most vertices equal) the full range is used instead; a constant saliency maps
     to 0 everywhere (nothing stands out).
 
@@ -125,7 +130,10 @@ def saliency_levels(
     positive = s[s > 0]
     if len(positive) == 0:
         return np.zeros(len(s))
-    logs = np.log(np.maximum(s, positive.min()))
+    # at most DISPLAY_DECADES below the 99th percentile: a flat face's round-off (1e-15)
+    # would otherwise stretch the scale over decades and paint everything else one colour
+    floor = max(float(positive.min()), float(np.percentile(s, 99)) * 10.0**-DISPLAY_DECADES)
+    logs = np.log(np.maximum(s, floor))
     low, high = np.percentile(logs, percentiles)
     if not high > low:
         low, high = logs.min(), logs.max()

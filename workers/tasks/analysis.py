@@ -14,6 +14,7 @@ from service.similarity.service import SimilarityService
 from workers.celery_app import app
 from workers.geometry.analysis import analyse_mesh
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
+from workers.geometry.up_axis import resolve_up_axis
 from workers.runtime import JobContext, JobOutcome, run_job
 
 
@@ -40,6 +41,7 @@ def analyse_scan(ctx: JobContext) -> JobOutcome:
         target_faces=int(ctx.params.get("target_faces", settings.analysis_target_faces)),
         viewpoints=int(ctx.params.get("viewpoints", settings.analysis_viewpoints)),
         view_size=int(ctx.params.get("view_size", settings.analysis_view_size)),
+        up=resolve_up_axis(scan.up_axis, scan.format, mesh.vertices, mesh.faces),
         progress=ctx.progress,
     )
     # the last progress report before this session writes: on SQLite a heartbeat's write
@@ -68,6 +70,7 @@ def analyse_scan(ctx: JobContext) -> JobOutcome:
         {
             "scan_id": scan.id,
             "best_view": best,
+            "up_axis": analysis.summary["up_axis"],
             "simplified": analysis.summary["simplified"],
             "timings": analysis.summary["timings"],
             "suggestions": len(suggested),
