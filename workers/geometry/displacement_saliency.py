@@ -28,7 +28,7 @@ by sentence:
 - "the aggregation of the difference maps at all scales **excluding the first one** in order to
   avoid being affected by noise perturbation": ``𝓘 = sum_{k=2..K} D(k)``.
 
-Three choices the paper does not make, each measured (``bench/bench_fig8.py``):
+Three choices the paper does not make, each measured (``bench/bench_fig8.py``, figures in ``docs/saliency.md``):
 
 - **Only the normal component** of the displacement. With weights ``1/|e|^2`` the walk drifts
   tangentially towards short edges (a known property of umbrella smoothing, Desbrun et al.
@@ -63,7 +63,7 @@ __all__ = [
     "stochastic_matrix",
 ]
 
-#: ``K = AREA_FRACTION x area / (rms edge length)²``: chosen on Fig. 8 (bench/bench_fig8.py;
+#: ``K = AREA_FRACTION x area / (rms edge length)²``: chosen on Fig. 8 (30 k-vertex meshes;
 #: 0.002, 0.004, 0.008 gave medians 0.73, 0.70, 0.67 at 30 k vertices).
 AREA_FRACTION: float = 0.002
 #: Upper bound on K (cost is linear in K). Reached above about 100 k vertices, where the
