@@ -52,8 +52,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit, prange
 
 from workers.geometry.mesh_check import checked_faces, checked_vertices
+from workers.geometry.saliency import KERNEL_LAUNCH, stochastic_laplacian
 
 __all__ = [
     "MAX_SCALES",
@@ -66,9 +68,10 @@ __all__ = [
 #: ``K = AREA_FRACTION x area / (rms edge length)²``: chosen on Fig. 8 (30 k-vertex meshes;
 #: 0.002, 0.004, 0.008 gave medians 0.73, 0.70, 0.67 at 30 k vertices).
 AREA_FRACTION: float = 0.002
-#: Upper bound on K (cost is linear in K). Reached above about 100 k vertices, where the
-#: patches are then smaller than AREA_FRACTION of the surface; the analysis works at <= 100 k faces.
-MAX_SCALES: int = 200
+#: Upper bound on K (cost is linear in K: about 17 ms a step at 1.1 M vertices on 2 cores).
+#: Not reached by the analysis's <= 100 k-face meshes (K = 14 .. 93 on the Fig. 8 meshes);
+#: above about 150 k vertices the patches are then smaller than AREA_FRACTION of the surface.
+MAX_SCALES: int = 100
 
 
 def stochastic_matrix(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
@@ -85,23 +88,73 @@ def stochastic_matrix(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
         ``L̂ = D + W`` of :func:`workers.geometry.saliency.stochastic_laplacian` with every
         non-empty row divided by its sum; rows of isolated vertices stay empty.
     """
-    from workers.geometry.saliency import stochastic_laplacian
+    walk = stochastic_laplacian(vertices, faces)
+    rows = np.repeat(np.arange(walk.shape[0]), np.diff(walk.indptr))
+    sums = np.bincount(rows, weights=walk.data, minlength=walk.shape[0])
+    walk.data /= sums[rows]  # every stored row has a positive diagonal: no zero sums
+    return walk
 
-    lhat = stochastic_laplacian(vertices, faces)
-    sums = np.asarray(lhat.sum(axis=1)).ravel()
-    inverse = np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0)
-    return sp.csr_matrix(sp.diags(inverse) @ lhat)
 
+@njit(parallel=True, cache=True)
+def _walk_step(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    data: np.ndarray,
+    state: np.ndarray,
+    following: np.ndarray,
+    normals: np.ndarray,
+    total: np.ndarray,
+) -> None:
+    """``following = 𝓛 state`` (n x 4) and ``total += |n · (following - state)[:, :3]|``.
 
-def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    normals = np.zeros_like(v)
-    for axis in range(3):
-        normals[:, axis] = np.bincount(
-            f.ravel(), weights=np.repeat(face_normals[:, axis], 3), minlength=len(v)
+    One pass over the rows in parallel (scipy's product is single-threaded, and would need a
+    second pass for the difference).
+    """
+    for i in prange(state.shape[0]):
+        a0 = a1 = a2 = a3 = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            w = data[p]
+            a0 += w * state[j, 0]
+            a1 += w * state[j, 1]
+            a2 += w * state[j, 2]
+            a3 += w * state[j, 3]
+        following[i, 0], following[i, 1], following[i, 2], following[i, 3] = a0, a1, a2, a3
+        total[i] += abs(
+            (a0 - state[i, 0]) * normals[i, 0]
+            + (a1 - state[i, 1]) * normals[i, 1]
+            + (a2 - state[i, 2]) * normals[i, 2]
         )
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+@njit(cache=True)
+def _mesh_measures(p: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Area-weighted unit vertex normals, the surface area, and the mean squared side length
+    (each face's three sides), in one pass over the faces."""
+    normals = np.zeros_like(p)
+    area2 = 0.0
+    squared = 0.0
+    for t in range(f.shape[0]):
+        a, b, c = f[t, 0], f[t, 1], f[t, 2]
+        u0, u1, u2 = p[b, 0] - p[a, 0], p[b, 1] - p[a, 1], p[b, 2] - p[a, 2]
+        w0, w1, w2 = p[c, 0] - p[a, 0], p[c, 1] - p[a, 1], p[c, 2] - p[a, 2]
+        n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+        area2 += np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        d0, d1, d2 = w0 - u0, w1 - u1, w2 - u2
+        squared += u0 * u0 + u1 * u1 + u2 * u2 + w0 * w0 + w1 * w1 + w2 * w2
+        squared += d0 * d0 + d1 * d1 + d2 * d2
+        for corner in (a, b, c):
+            normals[corner, 0] += n0
+            normals[corner, 1] += n1
+            normals[corner, 2] += n2
+    for i in range(p.shape[0]):
+        length = np.sqrt(normals[i, 0] ** 2 + normals[i, 1] ** 2 + normals[i, 2] ** 2)
+        if length > 0.0:
+            normals[i, 0] /= length
+            normals[i, 1] /= length
+            normals[i, 2] /= length
+    mean_squared = squared / (3.0 * f.shape[0]) if f.shape[0] > 0 else 0.0
+    return normals, 0.5 * area2, mean_squared
 
 
 def _unit_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -115,12 +168,7 @@ def _unit_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.
     return p, f, radius
 
 
-def _scales_for(p: np.ndarray, f: np.ndarray, max_scales: int) -> int:
-    if len(f) == 0:
-        return 2
-    sides = [p[f[:, b]] - p[f[:, a]] for a, b in ((0, 1), (1, 2), (2, 0))]
-    area = 0.5 * float(np.linalg.norm(np.cross(sides[0], -sides[2]), axis=1).sum())
-    squared = float(np.mean([np.einsum("ij,ij->i", s, s).mean() for s in sides]))
+def _scales_for(area: float, squared: float, max_scales: int) -> int:
     if squared <= 0.0:
         return 2
     return int(np.clip(round(AREA_FRACTION * area / squared), 2, max_scales))
@@ -145,7 +193,10 @@ def displacement_scales(
         root-mean-square edge length; 2 for a mesh without faces or area.
     """
     p, f, _ = _unit_mesh(vertices, faces)
-    return _scales_for(p, f, max_scales)
+    if len(f) == 0:
+        return 2
+    _, area, squared = _mesh_measures(p, f)
+    return _scales_for(area, squared, max_scales)
 
 
 def displacement_saliency(
@@ -200,16 +251,18 @@ def displacement_saliency(
     out = np.zeros(len(p))
     if len(p) == 0 or len(f) == 0 or radius <= 0.0:
         return out
-    k_max = int(scales) if scales is not None else _scales_for(p, f, int(max_scales))
+    normals, area, squared = _mesh_measures(p, f)
+    k_max = int(scales) if scales is not None else _scales_for(area, squared, int(max_scales))
     walk = stochastic_matrix(p, f)
-    active = np.asarray(walk.sum(axis=1)).ravel() > 0
-    normals = _vertex_normals(p, f)
+    active = np.diff(walk.indptr) > 0
     state = walk @ np.column_stack([p, np.einsum("ij,ij->i", p, p)])  # F(1) [P, |P|²]
+    following = np.empty_like(state)
     total = np.zeros(len(p))
-    for _ in range(2, k_max + 1):  # D(2) .. D(K); D(1) is left out, as in the paper
-        following = walk @ state
-        total += np.abs(np.einsum("ij,ij->i", following[:, :3] - state[:, :3], normals))
-        state = following
+    indptr, indices = walk.indptr.astype(np.int64), walk.indices.astype(np.int32)
+    with KERNEL_LAUNCH:
+        for _ in range(2, k_max + 1):  # D(2) .. D(K); D(1) is left out, as in the paper
+            _walk_step(indptr, indices, walk.data, state, following, normals, total)
+            state, following = following, state
     spread = state[:, 3] - np.einsum("ij,ij->i", state[:, :3], state[:, :3])
     ok = active & (spread > 0)
     out[ok] = total[ok] / spread[ok]

@@ -84,7 +84,7 @@ DEFAULT_THRESHOLD: float = 0.03
 DEFAULT_BLOCK_ROWS: int = 2048
 # One kernel launch at a time: the kernel already uses every thread it is given, and numba's
 # fallback "workqueue" threading layer aborts on concurrent launches from several threads.
-_LAUNCH = threading.Lock()
+KERNEL_LAUNCH = threading.Lock()
 # numba's pool size (NUMBA_NUM_THREADS); `threads` beyond it are clipped
 _MAX_THREADS: int = int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
 #: Squared edge lengths are floored at ``(EDGE_FLOOR_FRACTION x median edge length)^2``.
@@ -408,7 +408,7 @@ def difference_maps(
     indptr, indices, data = _build_lhat(v, f, EDGE_FLOOR_FRACTION)
     if n == 0 or len(data) == 0:
         return out
-    with _LAUNCH:
+    with KERNEL_LAUNCH:
         previous = numba.get_num_threads()
         workers = previous if threads is None else min(int(threads), _MAX_THREADS)
         try:

@@ -160,3 +160,31 @@ def test_mesh_saliency_dispatches_on_the_reading() -> None:
         mesh_saliency(curved, f, reading="cotangent")
     with pytest.raises(ValueError, match="threshold must be 0"):
         mesh_saliency(curved, f, threshold=0.03)
+
+
+def _reference(vertices: np.ndarray, faces: np.ndarray, scales: int) -> np.ndarray:
+    """The reading in plain scipy.sparse products, written from the module notes."""
+    centred = vertices - vertices.mean(axis=0)
+    p = centred / np.sqrt((centred**2).sum(axis=1).mean())
+    walk = stochastic_matrix(p, faces)
+    face_normals = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    normals = np.zeros_like(p)
+    for corner in range(3):
+        np.add.at(normals, faces[:, corner], face_normals)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    positions = walk @ p
+    squares = walk @ (p**2).sum(axis=1)
+    total = np.zeros(len(p))
+    for _ in range(2, scales + 1):
+        following = walk @ positions
+        total += np.abs(((following - positions) * normals).sum(axis=1))
+        positions, squares = following, walk @ squares
+    return total / (squares - (positions**2).sum(axis=1))
+
+
+def test_the_parallel_kernel_matches_plain_sparse_products(sphere_with_bumps) -> None:
+    v, f = sphere_with_bumps
+    for scales in (2, 7):
+        np.testing.assert_allclose(
+            displacement_saliency(v, f, scales=scales), _reference(v, f, scales), rtol=1e-9
+        )
