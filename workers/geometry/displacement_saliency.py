@@ -28,7 +28,8 @@ by sentence:
 - "the aggregation of the difference maps at all scales **excluding the first one** in order to
   avoid being affected by noise perturbation": ``𝓘 = sum_{k=2..K} D(k)``.
 
-Three choices the paper does not make, each measured (``bench/bench_fig8.py``, figures in ``docs/saliency.md``):
+Three choices the paper does not make, each measured (``bench/bench_fig8.py``; figures in
+``docs/saliency.md``):
 
 - **Only the normal component** of the displacement. With weights ``1/|e|^2`` the walk drifts
   tangentially towards short edges (a known property of umbrella smoothing, Desbrun et al.
