@@ -44,7 +44,7 @@ REFUSED_AT_UPLOAD: dict[str, tuple[Callable[[Path], Path], str, int, str]] = {
         "plain file name",
     ),
     "GLB with bad magic": (meshes.write_glb_with_bad_magic, "bad.glb", 422, "glTF"),
-    "point cloud": (meshes.write_point_cloud_ply, "points.ply", 422, "no faces"),
+    "point cloud": (meshes.write_point_cloud_ply, "points.ply", 422, "Poisson reconstruction"),
     "STL of the wrong size": (meshes.write_stl_with_wrong_size, "short.stl", 422, "STL"),
 }
 

@@ -7,7 +7,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from workers.geometry.mesh_io.common import _DISPLAY_NAMES, LoadedMesh, MeshFormatError, _plural
+from workers.geometry.mesh_io.common import (
+    _DISPLAY_NAMES,
+    POINT_CLOUD_ADVICE,
+    LoadedMesh,
+    MeshFormatError,
+    _plural,
+)
 
 
 def _exclusive_cumsum(counts: np.ndarray) -> np.ndarray:
@@ -124,7 +130,7 @@ def _finish(
         raise MeshFormatError(
             f"This {_DISPLAY_NAMES[fmt]} file contains no faces, only "
             f"{'vertices' if len(vertices) else 'a header'} (it is a point cloud, not a "
-            "surface mesh). Please upload a meshed surface."
+            "surface mesh). " + POINT_CLOUD_ADVICE
         )
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     if not indices_checked:

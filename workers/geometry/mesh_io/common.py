@@ -48,6 +48,14 @@ class UnsupportedFormatError(MeshFormatError):
     """The file name does not end in one of :data:`SUPPORTED_FORMATS`."""
 
 
+#: What a point-cloud upload is told to do instead (the service does not reconstruct surfaces).
+POINT_CLOUD_ADVICE = (
+    "Please reconstruct a surface from the points first (e.g. screened Poisson reconstruction "
+    "in MeshLab or CloudCompare, or ball pivoting for a dense, even scan) and upload that mesh "
+    "as PLY, OBJ, STL, OFF or glTF."
+)
+
+
 class LoadedMesh(NamedTuple):
     """A triangle mesh read from a file, with a record of how it was read.
 

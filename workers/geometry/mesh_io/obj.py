@@ -13,6 +13,7 @@ from workers.geometry.mesh_io.arrays import (
     _text_color_scale,
 )
 from workers.geometry.mesh_io.common import (
+    POINT_CLOUD_ADVICE,
     SNIFF_HEAD_BYTES,
     LoadedMesh,
     MeshFormatError,
@@ -125,7 +126,7 @@ def _load_obj(data: _FileData) -> LoadedMesh:
     if face_line_numbers.size == 0:
         raise MeshFormatError(
             "This OBJ file contains no faces, only vertices (it is a point cloud, not a "
-            "surface mesh). Please upload a meshed surface."
+            "surface mesh). " + POINT_CLOUD_ADVICE
         )
     face_text = _select_lines(buf, starts, ends, face_line_numbers)
     face_text = re.sub(rb"/[^ \t\r\n]*", b"", face_text)  # keep the vertex part of v/vt/vn

@@ -14,6 +14,7 @@ from workers.geometry.mesh_io.arrays import (
     _text_color_scale,
 )
 from workers.geometry.mesh_io.common import (
+    POINT_CLOUD_ADVICE,
     SNIFF_HEAD_BYTES,
     LoadedMesh,
     MeshFormatError,
@@ -74,7 +75,7 @@ def _parse_off_preamble(head: bytes, size: int) -> tuple[re.Match, int, int, int
     if face_count == 0:
         raise MeshFormatError(
             "This OFF file contains no faces, only vertices (it is a point cloud, not a "
-            "surface mesh). Please upload a meshed surface."
+            "surface mesh). " + POINT_CLOUD_ADVICE
         )
     needed = vertex_count * 6 + face_count * 8  # shortest lines: "0 0 0\n" and "3 0 1 2\n"
     if needed > size:

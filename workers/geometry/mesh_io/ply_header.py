@@ -9,7 +9,12 @@ from typing import Literal, TypeAlias
 
 import numpy as np
 
-from workers.geometry.mesh_io.common import MeshFormatError, _reject_empty, _reject_foreign_magic
+from workers.geometry.mesh_io.common import (
+    POINT_CLOUD_ADVICE,
+    MeshFormatError,
+    _reject_empty,
+    _reject_foreign_magic,
+)
 
 _PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -192,7 +197,7 @@ def _validate_ply_elements(header: _PlyHeader) -> None:
     if face is None or face.count == 0:
         raise MeshFormatError(
             "This PLY file contains no faces, only vertices (it is a point cloud, not a "
-            "surface mesh). Please upload a meshed surface."
+            "surface mesh). " + POINT_CLOUD_ADVICE
         )
     indices = face.property_named(*_PLY_FACE_INDEX_NAMES)
     if indices is None or not indices.is_list:
