@@ -103,7 +103,12 @@ _picture_route(
     "image/png",
     "The best view coloured by saliency (warm = salient), with a colour bar.",
 )
-_picture_route("thumbnail.png", "image/png", "A small best view.")
+_picture_route("thumbnail.png", "image/png", "The best view in colour, at most 256 pixels a side.")
+_picture_route(
+    "preview.png",
+    "image/png",
+    "The best view in the scan's own colours (plaster grey without them), 512 pixels, upright.",
+)
 _picture_route(
     "saliency.ply", "application/x-ply", "The scan with per-vertex saliency colours (binary PLY)."
 )

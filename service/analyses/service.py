@@ -20,6 +20,7 @@ PICTURES = {
     "views/best.png": "best-view.png",
     "saliency.png": "saliency.png",
     "thumbnail.png": "thumbnail.png",
+    "preview.png": "preview.png",
     "saliency.ply": "saliency.ply",
 }
 

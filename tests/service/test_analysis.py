@@ -22,7 +22,7 @@ from tests.support.serve import Serve, wait_for
 from workers.geometry.mesh_io import load_mesh
 
 Auth = Callable[[str], dict[str, str]]
-PICTURES = ("views/best.png", "saliency.png", "thumbnail.png", "saliency.ply")
+PICTURES = ("views/best.png", "saliency.png", "thumbnail.png", "preview.png", "saliency.ply")
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +64,7 @@ def test_analysis_computes_and_serves_every_picture(
         "best-view.png",
         "saliency.png",
         "thumbnail.png",
+        "preview.png",
         "saliency.ply",
         "analysis.json",
     } <= names
@@ -75,7 +76,14 @@ def test_analysis_computes_and_serves_every_picture(
     coloured = Image.open(io.BytesIO(client.get(f"/scans/{scan_id}/saliency.png").content))
     assert coloured.mode == "RGB" and coloured.size[1] >= 256
     thumb = Image.open(io.BytesIO(client.get(f"/scans/{scan_id}/thumbnail.png").content))
-    assert max(thumb.size) < 256
+    assert thumb.mode == "RGB" and max(thumb.size) == 256
+    preview = Image.open(io.BytesIO(client.get(f"/scans/{scan_id}/preview.png").content))
+    assert preview.mode == "RGB" and preview.size == (512, 512)
+    # plaster on white: the object is warm grey, not the grayscale descriptor
+    rgb = np.asarray(preview, dtype=float)
+    on_object = (rgb < 250).any(axis=2)
+    assert on_object.mean() > 0.05
+    assert (rgb[on_object][:, 0] >= rgb[on_object][:, 2]).mean() > 0.9
     for picture in PICTURES:
         response = client.get(f"/scans/{scan_id}/{picture}")
         assert response.status_code == 200, picture

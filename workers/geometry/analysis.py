@@ -19,7 +19,13 @@ import numpy as np
 
 from workers.geometry.displacement_saliency import displacement_scales
 from workers.geometry.mesh_write import encode_ply
-from workers.geometry.pictures import png_bytes, saliency_colours, saliency_picture, thumbnail
+from workers.geometry.pictures import (
+    colour_picture,
+    png_bytes,
+    saliency_colours,
+    saliency_picture,
+    thumbnail,
+)
 from workers.geometry.retrieval import flat_boundary_fraction, mould_probability
 from workers.geometry.retrieval_methods import DESCRIPTORS, AnalysedMesh, compute_descriptors
 from workers.geometry.saliency import DEFAULT_READING, mesh_saliency
@@ -65,6 +71,9 @@ def analyse_mesh(
     viewpoints: int = 300,
     view_size: int = 256,
     up: UpAxis | None = None,
+    vertex_colors: np.ndarray | None = None,
+    preview_size: int = 512,
+    thumbnail_size: int = 256,
     progress: Progress | None = None,
 ) -> MeshAnalysis:
     """Analyse one scan.
@@ -89,13 +98,18 @@ def analyse_mesh(
     up : UpAxis, optional
         Which way is up (:func:`workers.geometry.up_axis.resolve_up_axis`); the pictures are
         drawn with it pointing up. ``None``: estimated from the shape.
+    vertex_colors : (n, 3) or (n, 4) uint8, optional
+        The scan's own colours, for the preview and the thumbnail (plaster without them).
+    preview_size, thumbnail_size : int
+        Sides of the colour preview and of the thumbnail made from it, pixels.
     progress : callable(fraction, message), optional
         Called with a fraction in [0, 1] and a message before each stage.
 
     Returns
     -------
     MeshAnalysis
-        ``files`` holds ``best-view.png``, ``saliency.png``, ``thumbnail.png``,
+        ``files`` holds ``best-view.png`` (grayscale, the similarity descriptor),
+        ``saliency.png``, ``preview.png`` (colour), ``thumbnail.png`` (colour),
         ``saliency.ply`` (the mesh with saliency colours) and ``saliency.npy`` (float32
         per vertex); ``summary`` the sizes, saliency range, best view, descriptors,
         flat-boundary fraction with its mould probability, and per-stage timings.
@@ -146,6 +160,7 @@ def analyse_mesh(
     report(0.7, "rendering the best view and the saliency picture")
     view = render_best_view(vertices, faces, best.camera, size=view_size)
     picture = saliency_picture(vertices, faces, best.camera, saliency, size=view_size)
+    preview = colour_picture(vertices, faces, best.camera, vertex_colors, size=preview_size)
     timed("pictures_s", started)
 
     started = time.perf_counter()
@@ -193,7 +208,8 @@ def analyse_mesh(
     files = {
         "best-view.png": (png_bytes(view), "image/png"),
         "saliency.png": (png_bytes(picture), "image/png"),
-        "thumbnail.png": (png_bytes(thumbnail(view)), "image/png"),
+        "preview.png": (png_bytes(preview), "image/png"),
+        "thumbnail.png": (png_bytes(thumbnail(preview, thumbnail_size)), "image/png"),
         "saliency.ply": (coloured, "application/x-ply"),
         "saliency.npy": (_npy(saliency.astype(np.float32)), "application/x-npy"),
     }

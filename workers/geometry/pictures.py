@@ -220,6 +220,63 @@ def saliency_picture(
     return np.concatenate([view, _colour_bar(size)], axis=1)
 
 
+#: The colour a scan without colours is shown in: unpainted plaster.
+PLASTER_RGB: tuple[int, int, int] = (236, 230, 218)
+
+
+def colour_picture(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    camera: Camera,
+    colours: ArrayLike | None = None,
+    *,
+    size: int = 512,
+    margin: float = 0.05,
+    shading: float = 0.85,
+    renderer: Renderer | None = None,
+) -> NDArray[np.uint8]:
+    """The view from ``camera`` in the scan's own colours (or plaster), shaded, on white.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    faces : (m, 3) int
+    camera : Camera
+        E.g. the best view's; reframed with :meth:`Camera.framed`.
+    colours : (n, 3) or (n, 4) uint8, optional
+        Per-vertex colours as the file stores them (alpha ignored); ``None``:
+        :data:`PLASTER_RGB` everywhere.
+    size : int, default 512
+        Side of the picture, pixels.
+    margin : float, default 0.05
+        As in :meth:`Camera.framed`.
+    shading : float, default 0.85
+        As in :meth:`workers.geometry.render.Renderer.coloured`: mostly lit, so the relief
+        reads also where the colours are flat.
+    renderer : Renderer, optional
+        Default :func:`workers.geometry.render.default_renderer`.
+
+    Returns
+    -------
+    (size, size, 3) uint8
+        RGB.
+    """
+    renderer = renderer or default_renderer()
+    n = len(np.asarray(vertices))
+    if colours is None:
+        rgba = np.tile(np.array([*PLASTER_RGB, 255], dtype=np.uint8), (n, 1))
+    else:
+        given = np.asarray(colours, dtype=np.uint8)
+        if given.ndim != 2 or given.shape[0] != n or given.shape[1] not in (3, 4):
+            raise ValueError(f"colours must have shape ({n}, 3) or ({n}, 4), not {given.shape}")
+        rgba = np.concatenate([given[:, :3], np.full((n, 1), 255, dtype=np.uint8)], axis=1)
+    framed = camera.framed(vertices, margin)
+    with renderer.upload(vertices, faces, colours=rgba) as mesh:
+        return renderer.coloured(
+            mesh, framed.view_matrix(), framed.projection_matrix(), size, shading=shading
+        )
+
+
 def _colour_bar(height: int) -> NDArray[np.uint8]:
     from PIL import Image, ImageDraw, ImageFont
 

@@ -42,6 +42,7 @@ def analyse_scan(ctx: JobContext) -> JobOutcome:
         viewpoints=int(ctx.params.get("viewpoints", settings.analysis_viewpoints)),
         view_size=int(ctx.params.get("view_size", settings.analysis_view_size)),
         up=resolve_up_axis(scan.up_axis, scan.format, mesh.vertices, mesh.faces),
+        vertex_colors=mesh.vertex_colors,
         progress=ctx.progress,
     )
     # the last progress report before this session writes: on SQLite a heartbeat's write

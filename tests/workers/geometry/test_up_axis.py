@@ -107,3 +107,24 @@ def test_the_old_z_up_draws_laurana_upside_down() -> None:
     # what the issue reported: the check above can fail
     head, base, _ = _head_and_base_rows("laurana", np.array([0.0, 0.0, 1.0]))
     assert not head < base - 10
+
+
+def test_the_colour_preview_keeps_the_scans_colours() -> None:
+    from workers.geometry.pictures import PLASTER_RGB, colour_picture
+
+    mesh = _real("demosthenes")
+    v, f = mesh.vertices, mesh.faces
+    best = best_view(v, f, mesh_saliency(v, f), viewpoints=30, up=axis_vector("+y"))
+    # red above the middle, blue below, so the picture must be red at the top
+    red_top = np.where((v[:, 1] > np.median(v[:, 1]))[:, None], [220, 30, 30], [30, 30, 220])
+    picture = colour_picture(v, f, best.camera, red_top.astype(np.uint8), size=128)
+    lit = (picture < 250).any(axis=2)
+    rows = np.flatnonzero(lit.any(axis=1))
+    top, bottom = picture[rows[:10]], picture[rows[-10:]]
+    assert top[..., 0].mean() > top[..., 2].mean() and bottom[..., 2].mean() > bottom[..., 0].mean()
+    plaster = colour_picture(v, f, best.camera, None, size=64)
+    on = (plaster < 250).any(axis=2)
+    ratio = plaster[on].mean(axis=0) / np.array(PLASTER_RGB)
+    assert np.ptp(ratio) < 0.05  # plaster's hue, only darkened by the shading
+    with pytest.raises(ValueError, match="colours must have shape"):
+        colour_picture(v, f, best.camera, np.zeros((3, 3), dtype=np.uint8))
