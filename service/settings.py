@@ -32,6 +32,13 @@ class Settings(BaseSettings):
         description="Start a worker as a child of `heritage serve` (default: if broker embedded)",
     )
     worker_concurrency: int = Field(default=1, ge=1, le=64)
+    worker_memory_limit_gib: float = Field(
+        default=6.0,
+        ge=0,
+        description="Data-segment limit (RLIMIT_DATA) of each worker process, GiB; 0: none. A "
+        "job that needs more fails with 'Not enough memory' instead of taking the host down: "
+        "6 GiB holds a 10 M-triangle scan's analysis (3.7 GiB) with room (docs/performance.md)",
+    )
     worker_nice: int = Field(
         default=10,
         ge=0,
@@ -78,6 +85,13 @@ class Settings(BaseSettings):
         default=0.5, ge=0.0, le=1.0, description="Guesses below this confidence are not written"
     )
     analysis_view_size: int = Field(default=256, ge=32, le=2048)
+    analysis_whole_mesh_faces: int = Field(
+        default=2_000_000,
+        ge=10_000,
+        description="Scans with more faces are first reduced by vertex clustering to about "
+        "this many (pictures, descriptors and the coloured mesh use that copy): the bound on "
+        "the analysis's memory (docs/performance.md)",
+    )
     similarity_prefilter: int = Field(
         default=32,  # docs/retrieval.md: p@4 0.33 at 32 vs 0.25 at 16; 1.6 s at 10k shapes
         ge=1,

@@ -30,9 +30,10 @@ app = create_celery(get_settings(), include=TASK_MODULES)
 @worker_process_init.connect
 def _fresh_runtime_after_fork(**_: object) -> None:
     # A forked pool process must not share its parent's database connections.
-    from workers.runtime import runtime
+    from workers.runtime import apply_memory_limit, runtime
 
     runtime.cache_clear()
+    apply_memory_limit(get_settings().worker_memory_limit_gib)
 
 
 @worker_ready.connect

@@ -153,6 +153,32 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def apply_memory_limit(gib: float) -> None:
+    """Limit this process's data segment (RLIMIT_DATA: heap and private mappings, which is
+    where numpy's arrays live) to ``gib`` GiB, so an allocation past it raises MemoryError
+    in the job instead of the kernel's OOM killer taking a process (or the host's database)
+    down. ``0`` leaves the limit as it is. Only the soft limit is set."""
+    if gib <= 0:
+        return
+    import resource
+
+    _, hard = resource.getrlimit(resource.RLIMIT_DATA)
+    wanted = int(gib * 1024**3)
+    if hard != resource.RLIM_INFINITY:
+        wanted = min(wanted, hard)
+    resource.setrlimit(resource.RLIMIT_DATA, (wanted, hard))
+
+
+def _out_of_memory(settings: Settings) -> str:
+    limit = settings.worker_memory_limit_gib
+    budget = f"the worker's limit of {limit:g} GiB" if limit > 0 else "the memory available"
+    return (
+        f"the job needed more than {budget} (HERITAGE_WORKER_MEMORY_LIMIT_GIB). A 10 M-triangle "
+        "scan's analysis peaks at about 3.7 GiB; decimate the scan before uploading (e.g. "
+        "quadric edge collapse in MeshLab), or give the workers a higher limit"
+    )
+
+
 def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -> JobStatus | None:
     """Run ``body`` for the job if this worker wins the claim; returns the final status,
     or None when another worker has (or had) the job and this delivery is a no-op."""
@@ -200,6 +226,17 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     try:
         try:
             outcome = body(ctx)
+        except MemoryError as exc:
+            log.warning("job %s (%s) ran out of memory: %r", job_id, snapshot[0], exc)
+            session.rollback()
+            _forget_blobs(rt, ctx.new_blobs)
+            ctx.new_blobs.clear()
+            detail = _out_of_memory(settings)
+            if on_failure is not None:
+                job = session.get(Job, job_id)
+                if job is not None:
+                    on_failure(session, job, detail)
+            outcome = JobOutcome.failed("Not enough memory", detail)
         except Exception as exc:
             log.exception("job %s (%s) crashed", job_id, snapshot[0])
             session.rollback()

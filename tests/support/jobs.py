@@ -34,3 +34,20 @@ def wait_for_file(ctx: JobContext) -> JobOutcome:
 def wait_for_file_task(job_id: str) -> str | None:
     status = run_job(job_id, wait_for_file)
     return status.value if status else None
+
+
+ALLOCATE = JobKind("test-allocate", "heritage.test.allocate", "test-wait")
+register_kind(ALLOCATE)
+
+
+def allocate(ctx: JobContext) -> JobOutcome:
+    import numpy as np
+
+    block = np.ones(int(float(ctx.params["gib"]) * 1024**3 / 8))
+    return JobOutcome.succeeded({"bytes": int(block.nbytes)})
+
+
+@app.task(name=ALLOCATE.task, queue=ALLOCATE.queue)
+def allocate_task(job_id: str) -> str | None:
+    status = run_job(job_id, allocate)
+    return status.value if status else None

@@ -142,3 +142,30 @@ def test_unpublished_jobs_are_swept(client, tmp_path) -> None:  # type: ignore[n
     assert state.sweeper.sweep_once() == 0  # published now; not again until it goes stale
     with state.session_factory() as session:
         assert session.get(Job, job_id).published_at is not None  # type: ignore[union-attr]
+
+
+def test_a_job_past_the_memory_limit_fails_with_a_reason_and_the_worker_goes_on(
+    client, start_worker, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    from tests.support.jobs import ALLOCATE
+
+    start_worker(WAIT_FOR_FILE.queue)  # the allocate kind shares the queue
+    state = client.app.state  # type: ignore[attr-defined]
+    limit = state.settings.worker_memory_limit_gib
+    assert limit > 0
+    ids = {}
+    with state.session_factory() as session:
+        jobs = JobService(session, state.dispatcher, state.settings)
+        for name, gib in (("too big", limit + 2), ("small", 0.05)):
+            ids[name] = jobs.create(ALLOCATE.name, params={"gib": gib}).id
+        session.commit()
+    wait_for(lambda: _job(client, ids["small"])["status"] == "succeeded", what="small one")
+    failed = _job(client, ids["too big"])
+    assert failed["status"] == "failed", failed
+    assert failed["error"]["title"] == "Not enough memory"
+    assert "HERITAGE_WORKER_MEMORY_LIMIT_GIB" in failed["error"]["detail"]
+    # the same worker process is still there for the next job
+    release = tmp_path / "release"
+    release.write_bytes(b"ok")
+    job_id = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="the next job")

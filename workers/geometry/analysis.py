@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from workers.geometry.decimate import working_mesh
 from workers.geometry.displacement_saliency import displacement_scales
 from workers.geometry.mesh_write import encode_ply
 from workers.geometry.pictures import (
@@ -74,6 +75,7 @@ def analyse_mesh(
     vertex_colors: np.ndarray | None = None,
     preview_size: int = 512,
     thumbnail_size: int = 256,
+    whole_mesh_faces: int = 2_000_000,
     progress: Progress | None = None,
 ) -> MeshAnalysis:
     """Analyse one scan.
@@ -97,11 +99,17 @@ def analyse_mesh(
         Side of the best-view image in pixels.
     up : UpAxis, optional
         Which way is up (:func:`workers.geometry.up_axis.resolve_up_axis`); the pictures are
-        drawn with it pointing up. ``None``: estimated from the shape.
+        drawn with it pointing up. ``None``: estimated from the shape (of the simplified
+        mesh: a welded surface of bounded size, where an STL's open base is still an edge).
     vertex_colors : (n, 3) or (n, 4) uint8, optional
         The scan's own colours, for the preview and the thumbnail (plaster without them).
     preview_size, thumbnail_size : int
         Sides of the colour preview and of the thumbnail made from it, pixels.
+    whole_mesh_faces : int
+        The working mesh (:mod:`workers.geometry.decimate`): duplicate corners welded, and
+        above this many faces reduced by vertex clustering to about this many first. The
+        pictures, descriptors and the coloured mesh are of the working mesh; the saliency is
+        returned for every original vertex.
     progress : callable(fraction, message), optional
         Called with a fraction in [0, 1] and a message before each stage.
 
@@ -110,9 +118,9 @@ def analyse_mesh(
     MeshAnalysis
         ``files`` holds ``best-view.png`` (grayscale, the similarity descriptor),
         ``saliency.png``, ``preview.png`` (colour), ``thumbnail.png`` (colour),
-        ``saliency.ply`` (the mesh with saliency colours) and ``saliency.npy`` (float32
-        per vertex); ``summary`` the sizes, saliency range, best view, descriptors,
-        flat-boundary fraction with its mould probability, and per-stage timings.
+        ``saliency.ply`` (the working mesh with saliency colours) and ``saliency.npy``
+        (float32 per original vertex); ``summary`` the sizes, saliency range, best view,
+        descriptors, flat-boundary fraction with its mould probability, and per-stage timings.
 
     References
     ----------
@@ -133,51 +141,76 @@ def analyse_mesh(
         timings[name] = round(time.perf_counter() - started, 3)
 
     started = time.perf_counter()
-    report(0.05, f"simplifying {len(faces):,} faces to {min(target_faces, len(faces)):,}")
-    small_vertices, small_faces = simplify(vertices, faces, target_faces=target_faces)
+    report(0.02, f"welding {len(vertices):,} vertices")
+    working = working_mesh(vertices, faces, max_faces=whole_mesh_faces)
+    work_v, work_f = working.vertices, working.faces
+    colours = None
+    if vertex_colors is not None:  # one colour per working vertex: the mean of its own
+        count = np.maximum(np.bincount(working.inverse, minlength=len(work_v)), 1)
+        given = np.asarray(vertex_colors, dtype=np.float64)[:, :3]
+        colours = (
+            np.stack(
+                [np.bincount(working.inverse, given[:, c], len(work_v)) / count for c in range(3)],
+                axis=1,
+            )
+            .round()
+            .astype(np.uint8)
+        )
+    timed("working_mesh_s", started)
+
+    started = time.perf_counter()
+    report(0.1, f"simplifying {len(work_f):,} faces to {min(target_faces, len(work_f)):,}")
+    small_vertices, small_faces = simplify(work_v, work_f, target_faces=target_faces)
     timed("simplify_s", started)
 
     started = time.perf_counter()
     report(0.25, f"saliency on {len(small_vertices):,} vertices")
     small_saliency = mesh_saliency(small_vertices, small_faces, reading=DEFAULT_READING)
     scales = displacement_scales(small_vertices, small_faces)
-    saliency = (
+    work_saliency = (
         small_saliency
-        if len(small_vertices) == len(vertices) and np.array_equal(small_vertices, vertices)
-        else map_to_vertices(small_saliency, small_vertices, vertices)
+        if len(small_vertices) == len(work_v) and np.array_equal(small_vertices, work_v)
+        else map_to_vertices(small_saliency, small_vertices, work_v)
     )
+    saliency = work_saliency[working.inverse]
     timed("saliency_s", started)
 
     started = time.perf_counter()
     report(0.5, f"best view over {viewpoints} viewpoints")
-    up = up or estimate_up_axis(vertices, faces)
+    up = up or estimate_up_axis(small_vertices, small_faces)
     best = best_view(
         small_vertices, small_faces, small_saliency, viewpoints=viewpoints, up=up.vector
     )
     timed("best_view_s", started)
 
     started = time.perf_counter()
-    report(0.7, "rendering the best view and the saliency picture")
-    view = render_best_view(vertices, faces, best.camera, size=view_size)
-    picture = saliency_picture(vertices, faces, best.camera, saliency, size=view_size)
-    preview = colour_picture(vertices, faces, best.camera, vertex_colors, size=preview_size)
+    report(0.7, "rendering the best view, the saliency picture and the preview")
+    view = render_best_view(work_v, work_f, best.camera, size=view_size)
+    picture = saliency_picture(work_v, work_f, best.camera, work_saliency, size=view_size)
+    preview = colour_picture(work_v, work_f, best.camera, colours, size=preview_size)
     timed("pictures_s", started)
 
     started = time.perf_counter()
     report(0.85, "descriptors: " + ", ".join(DESCRIPTORS))
-    descriptors = compute_descriptors(AnalysedMesh(vertices, faces, saliency, view))
+    descriptors = compute_descriptors(AnalysedMesh(work_v, work_f, work_saliency, view))
     flat_fraction = flat_boundary_fraction(small_vertices, small_faces)
     timed("descriptors_s", started)
 
     started = time.perf_counter()
     coloured = encode_ply(
-        vertices, faces, saliency_colours(saliency), comments=("saliency colours",)
+        work_v, work_f, saliency_colours(work_saliency), comments=("saliency colours",)
     )
     timed("coloured_mesh_s", started)
 
     summary = {
         "vertices": len(vertices),
         "faces": len(faces),
+        "working_mesh": {
+            "method": working.method,
+            "vertices": len(work_v),
+            "faces": len(work_f),
+            "cell": working.cell,
+        },
         "simplified": {"vertices": len(small_vertices), "faces": len(small_faces)},
         "saliency": {
             "reading": DEFAULT_READING,

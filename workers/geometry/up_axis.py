@@ -24,6 +24,7 @@ __all__ = [
     "UP_AXES",
     "UpAxis",
     "axis_vector",
+    "declared_up_axis",
     "estimate_up_axis",
     "resolve_up_axis",
 ]
@@ -144,6 +145,25 @@ def estimate_up_axis(vertices: np.ndarray, faces: np.ndarray) -> UpAxis:
     return UpAxis(DEFAULT_UP_AXIS, "estimate", "no base or run found: the default")
 
 
+def declared_up_axis(declared: str | None, fmt: str) -> UpAxis | None:
+    """The curator's axis if given, else the format's convention, else ``None`` (estimate).
+
+    Parameters
+    ----------
+    declared : str or None
+        The scan's ``up_axis`` (one of :data:`UP_AXES`), ``None`` or ``"auto"`` for none.
+    fmt : str
+        The file format (``"stl"``, ``"glb"``, ...).
+    """
+    if declared not in (None, "auto"):
+        axis_vector(str(declared))  # refuses a bad value
+        return UpAxis(str(declared), "curator", "set on the scan")
+    if fmt.lower() in FORMAT_UP_AXES:
+        axis = FORMAT_UP_AXES[fmt.lower()]
+        return UpAxis(axis, "file", f"{fmt.upper()} fixes {axis} as up by its specification")
+    return None
+
+
 def resolve_up_axis(
     declared: str | None, fmt: str, vertices: np.ndarray, faces: np.ndarray
 ) -> UpAxis:
@@ -158,10 +178,4 @@ def resolve_up_axis(
     vertices, faces : arrays
         The mesh, for the estimate.
     """
-    if declared not in (None, "auto"):
-        axis_vector(declared)  # refuses a bad value
-        return UpAxis(str(declared), "curator", "set on the scan")
-    if fmt.lower() in FORMAT_UP_AXES:
-        axis = FORMAT_UP_AXES[fmt.lower()]
-        return UpAxis(axis, "file", f"{fmt.upper()} fixes {axis} as up by its specification")
-    return estimate_up_axis(vertices, faces)
+    return declared_up_axis(declared, fmt) or estimate_up_axis(vertices, faces)

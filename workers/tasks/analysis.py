@@ -14,7 +14,7 @@ from service.similarity.service import SimilarityService
 from workers.celery_app import app
 from workers.geometry.analysis import analyse_mesh
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
-from workers.geometry.up_axis import resolve_up_axis
+from workers.geometry.up_axis import declared_up_axis
 from workers.runtime import JobContext, JobOutcome, run_job
 
 
@@ -41,8 +41,9 @@ def analyse_scan(ctx: JobContext) -> JobOutcome:
         target_faces=int(ctx.params.get("target_faces", settings.analysis_target_faces)),
         viewpoints=int(ctx.params.get("viewpoints", settings.analysis_viewpoints)),
         view_size=int(ctx.params.get("view_size", settings.analysis_view_size)),
-        up=resolve_up_axis(scan.up_axis, scan.format, mesh.vertices, mesh.faces),
+        up=declared_up_axis(scan.up_axis, scan.format),  # None: estimated in the analysis
         vertex_colors=mesh.vertex_colors,
+        whole_mesh_faces=settings.analysis_whole_mesh_faces,
         progress=ctx.progress,
     )
     # the last progress report before this session writes: on SQLite a heartbeat's write
