@@ -9,6 +9,10 @@ process so the peak RSS (``VmHWM``) belongs to that stage alone:
   analysis job does.
 
     python bench/bench_large_scan.py [--triangles 10000000] [--json docs/bench/large_scan.json]
+    python bench/bench_large_scan.py --base 4adf537    # also an earlier revision, same file
+
+``--base`` checks the revision out in a temporary git worktree and runs the same stages with
+its code on the same file, before this checkout's, so both are measured in one run.
 
 Target: each stage <= 4 GiB peak RSS, ingest + analysis <= 120 s.
 """
@@ -83,8 +87,8 @@ def write_relief_stl(path: Path, triangles: int) -> None:
             out.write(slab.tobytes())
 
 
-def run(stage: str, path: Path) -> dict:
-    child = CHILD.format(root=str(REPO_ROOT))
+def run(stage: str, path: Path, root: Path = REPO_ROOT) -> dict:
+    child = CHILD.format(root=str(root))
     start = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-c", child, stage, str(path)], capture_output=True, text=True
@@ -100,24 +104,42 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--triangles", type=int, default=10_000_000)
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--base", help="an earlier revision to measure side by side")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "relief.stl"
         start = time.perf_counter()
         write_relief_stl(path, args.triangles)
         print(f"wrote {path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - start:.0f} s")
-        record = {"triangles": args.triangles, "file_bytes": path.stat().st_size}
-        for stage in ("ingest", "analysis"):
-            result = record[stage] = run(stage, path)
-            if "error" in result:
-                print(stage, "FAILED", result["error"])
-                continue
-            print(
-                f"{stage}: peak RSS {result['hwm'] / GIB:.2f} GiB (imports "
-                f"{result['imports_hwm'] / GIB:.2f}), wall {result['wall_s']:.1f} s, "
-                + ", ".join(f"{k} {v}" for k, v in result.items() if k.endswith("_s"))
-                + (f", stages {result['timings']}" if "timings" in result else "")
-            )
+        record: dict = {"triangles": args.triangles, "file_bytes": path.stat().st_size}
+        roots = [("this checkout", REPO_ROOT)]
+        if args.base:
+            base_root = Path(tmp) / "base"
+            subprocess.run(
+                ["git", "-C", str(REPO_ROOT), "worktree", "add", "--detach", str(base_root),
+                 args.base], check=True, capture_output=True,
+            )  # fmt: skip
+            roots.insert(0, (f"base {args.base}", base_root))
+        try:
+            for label, root in roots:
+                record[label] = {stage: run(stage, path, root) for stage in ("ingest", "analysis")}
+        finally:
+            if args.base:
+                subprocess.run(
+                    ["git", "-C", str(REPO_ROOT), "worktree", "remove", "--force",
+                     str(base_root)], check=False, capture_output=True,
+                )  # fmt: skip
+        for label, _ in roots:
+            for stage, result in record[label].items():
+                if "error" in result:
+                    print(label, stage, "FAILED", result["error"])
+                    continue
+                print(
+                    f"{label}, {stage}: peak RSS {result['hwm'] / GIB:.2f} GiB (imports "
+                    f"{result['imports_hwm'] / GIB:.2f}), wall {result['wall_s']:.1f} s, "
+                    + ", ".join(f"{k} {v}" for k, v in result.items() if k.endswith("_s"))
+                    + (f", stages {result['timings']}" if "timings" in result else "")
+                )
     if args.json:
         args.json.write_text(json.dumps(record, indent=2))
 
