@@ -167,15 +167,6 @@ def declared_up_axis(declared: str | None, fmt: str) -> UpAxis | None:
 def resolve_up_axis(
     declared: str | None, fmt: str, vertices: np.ndarray, faces: np.ndarray
 ) -> UpAxis:
-    """The curator's axis if given, else the format's convention, else the estimate.
-
-    Parameters
-    ----------
-    declared : str or None
-        The scan's ``up_axis`` (one of :data:`UP_AXES`), ``None`` or ``"auto"`` for none.
-    fmt : str
-        The file format (``"stl"``, ``"glb"``, ...).
-    vertices, faces : arrays
-        The mesh, for the estimate.
-    """
+    """:func:`declared_up_axis`, else :func:`estimate_up_axis` of ``vertices, faces``
+    (which should share their corners: a triangle soup is all boundary)."""
     return declared_up_axis(declared, fmt) or estimate_up_axis(vertices, faces)
