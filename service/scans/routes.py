@@ -24,7 +24,7 @@ from service.jobs.schemas import JobOut
 from service.linked_data import NEGOTIATED_RESPONSES, represent
 from service.scans.models import ScanStatus
 from service.scans.schemas import ScanOut, ScanPage, ScanPatch
-from service.scans.upload import mesh_upload_body, receive_upload
+from service.scans.upload import UP_AXIS_FIELD, mesh_upload_body, receive_upload
 from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
 router = APIRouter(prefix="/scans", tags=["scans"])
@@ -53,7 +53,7 @@ MEDIA_TYPES = {
             Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge, UnsupportedMediaType
         ),
     },
-    openapi_extra=mesh_upload_body("The scan"),
+    openapi_extra=mesh_upload_body("The scan", up_axis=UP_AXIS_FIELD),
 )
 async def upload_scan(
     request: Request,

@@ -1,11 +1,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from service.scans.models import Scan, ScanStatus
+from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
 
 
 class ScanOut(BaseModel):
@@ -82,7 +83,15 @@ class ScanPatch(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    up_axis: Literal["+x", "-x", "+y", "-y", "+z", "-z", "auto"] = Field(
+    up_axis: str = Field(
         description="Which way is up in the file; `auto` for the file's convention or the "
-        "estimate. A change queues a new analysis, so the pictures are drawn upright."
+        "estimate. A change queues a new analysis, so the pictures are drawn upright.",
+        json_schema_extra={"enum": list(UP_AXIS_CHOICES)},
     )
+
+    @field_validator("up_axis")
+    @classmethod
+    def _known_axis(cls, value: str) -> str:
+        if value not in UP_AXIS_CHOICES:
+            raise ValueError(f"must be one of {', '.join(UP_AXES)} or auto")
+        return value

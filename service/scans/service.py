@@ -29,7 +29,7 @@ from workers.geometry.mesh_io import (
     sniff,
 )
 from workers.geometry.units import DECLARABLE_UNITS
-from workers.geometry.up_axis import UP_AXES
+from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
 
 log = logging.getLogger(__name__)
 KNOWN_UNITS = DECLARABLE_UNITS
@@ -77,7 +77,7 @@ class ScanService:
             if units is not None and units not in KNOWN_UNITS:
                 raise Invalid(f"units must be one of {', '.join(KNOWN_UNITS)}, not {units!r}")
             up_axis = upload.fields.get("up_axis") or None
-            if up_axis is not None and up_axis not in (*UP_AXES, "auto"):
+            if up_axis is not None and up_axis not in UP_AXIS_CHOICES:
                 raise Invalid(
                     f"up_axis must be one of {', '.join(UP_AXES)} or auto, not {up_axis!r}"
                 )

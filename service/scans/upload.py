@@ -13,11 +13,20 @@ from starlette.requests import ClientDisconnect, Request
 from service.blobs import BlobStore, StagedBlob
 from service.errors import Invalid, PayloadTooLarge, UnsupportedMediaType
 from workers.geometry.units import DECLARABLE_UNITS
-from workers.geometry.up_axis import UP_AXES
+from workers.geometry.up_axis import UP_AXIS_CHOICES
 
 FILE_FIELD = "file"
 MAX_TEXT_FIELD_BYTES = 64 * 1024
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+#: The scan upload's ``up_axis`` field (a search's query mesh has none: it is never shown).
+UP_AXIS_FIELD: dict[str, Any] = {
+    "type": "string",
+    "enum": list(UP_AXIS_CHOICES),
+    "description": "Which way is up in the file, if known (default auto: glTF's +y, else "
+    "estimated from the shape); the pictures are drawn with it up",
+}
 
 
 def mesh_upload_body(file_description: str, **fields: dict[str, Any]) -> dict[str, Any]:
@@ -35,12 +44,6 @@ def mesh_upload_body(file_description: str, **fields: dict[str, Any]) -> dict[st
             "type": "string",
             "enum": list(DECLARABLE_UNITS),
             "description": "Length unit of the coordinates, if known",
-        },
-        "up_axis": {
-            "type": "string",
-            "enum": [*UP_AXES, "auto"],
-            "description": "Which way is up in the file, if known (default auto: glTF's +y, "
-            "else estimated from the shape); the pictures are drawn with it up",
         },
         **fields,
     }

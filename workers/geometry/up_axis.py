@@ -22,6 +22,7 @@ __all__ = [
     "DEFAULT_UP_AXIS",
     "FORMAT_UP_AXES",
     "UP_AXES",
+    "UP_AXIS_CHOICES",
     "UpAxis",
     "axis_vector",
     "declared_up_axis",
@@ -31,6 +32,8 @@ __all__ = [
 
 #: The axes a scan's up may be, as a curator writes them.
 UP_AXES: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
+#: What a curator may write: an axis, or ``auto`` for the file's convention or the estimate.
+UP_AXIS_CHOICES: tuple[str, ...] = (*UP_AXES, "auto")
 #: Up when nothing says otherwise: the generator's and most CAD tools' frame.
 DEFAULT_UP_AXIS: str = "+z"
 #: Formats whose specification fixes the up axis.
