@@ -37,6 +37,7 @@ MEDIA_TYPES = {
     "off": "application/x-off",
     "glb": "model/gltf-binary",
     "gltf": "model/gltf+json",
+    "zip": "application/zip",
 }
 
 

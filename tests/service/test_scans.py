@@ -191,3 +191,24 @@ def test_derived_file_iri_negotiates_its_provenance(client, auth, worker, tmp_pa
     ) in graph
     assert graph.value(derivation, CRMDIG["L23_used_software_or_firmware"]) is not None
     assert client.get(href, headers={"Accept": "image/png"}).status_code == 406
+
+
+def test_a_zipped_textured_obj_and_a_textured_glb_ingest_with_colours(
+    client, auth, worker, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    for path, fmt, media in (
+        (meshes.write_textured_obj_zip(tmp_path / "scan.zip"), "zip", "application/zip"),
+        (meshes.write_textured_glb(tmp_path / "scan.glb"), "glb", "model/gltf-binary"),
+    ):
+        response = upload(client, auth, path)
+        assert response.status_code == 201, response.text
+        scan = wait_ingested(client, response.json()["id"])
+        assert scan["status"] == "ready", scan
+        assert scan["format"] == fmt and scan["has_vertex_colors"] is True
+        assert any("bake" in note for note in scan["mesh_report"]["notes"]), scan["mesh_report"]
+        download = client.get(f"/scans/{scan['id']}/file")
+        assert download.headers["content-type"].startswith(media)
+        assert download.content == path.read_bytes()
+    two = upload(client, auth, meshes.write_textured_obj_zip(tmp_path / "two.zip", extra_obj=True))
+    scan = wait_ingested(client, two.json()["id"])
+    assert scan["status"] == "rejected" and "exactly one .obj" in scan["reason"]

@@ -805,3 +805,42 @@ def malformed_files(directory: str | Path) -> dict[str, Path]:
     :func:`malformed_cases` for the expected failure of each.
     """
     return {name: case.path for name, case in malformed_cases(directory).items()}
+
+
+def textured_sphere():  # type: ignore[no-untyped-def]
+    """An icosphere whose texture is red on the upper half (z > 0) and blue below."""
+    import trimesh
+    from PIL import Image
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    uv = np.c_[np.full(len(sphere.vertices), 0.5), (sphere.vertices[:, 2] + 1) / 2]
+    image = np.zeros((64, 64, 3), dtype=np.uint8)
+    image[:32], image[32:] = (255, 0, 0), (0, 0, 255)  # image row 0 is the top: v = 1
+    sphere.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.fromarray(image))
+    return sphere
+
+
+def write_textured_obj_zip(
+    path: str | Path, *, folder: str = "scan/", with_texture: bool = True, extra_obj: bool = False
+) -> Path:
+    """A zip of an OBJ, its MTL and its PNG texture, as trimesh exports them."""
+    import zipfile
+
+    import trimesh
+
+    obj_text, assets = trimesh.exchange.obj.export_obj(
+        textured_sphere(), include_texture=True, return_texture=True
+    )
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(folder + "model.obj", obj_text)
+        for name, data in assets.items():
+            if with_texture or not name.endswith(".png"):
+                archive.writestr(folder + name, data)
+        if extra_obj:
+            archive.writestr(folder + "other.obj", obj_text)
+    return Path(path)
+
+
+def write_textured_glb(path: str | Path) -> Path:
+    Path(path).write_bytes(textured_sphere().export(file_type="glb"))
+    return Path(path)

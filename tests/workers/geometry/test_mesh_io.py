@@ -74,7 +74,7 @@ def test_format_from_filename_accepts_supported_extensions(filename, expected):
     assert format_from_filename(filename) == expected
 
 
-@pytest.mark.parametrize("filename", ["photo.png", "scan.ply.zip", "archive.tar.gz", "x.fbx"])
+@pytest.mark.parametrize("filename", ["photo.png", "scan.ply.7z", "archive.tar.gz", "x.fbx"])
 def test_format_from_filename_rejects_other_extensions_listing_accepted(filename):
     with pytest.raises(UnsupportedFormatError) as error:
         format_from_filename(filename)
@@ -1013,3 +1013,63 @@ def test_real_obj_matches_a_naive_line_parser():
     mesh = load_mesh(path, "obj")
     np.testing.assert_array_equal(mesh.vertices, vertices)
     np.testing.assert_array_equal(mesh.faces, faces)
+
+
+# --------------------------------------------------------------------------- textures
+
+
+def _upper_and_lower_colours(loaded, axis: int = 2):  # type: ignore[no-untyped-def]
+    colours = loaded.vertex_colors[:, :3].astype(float)
+    up = loaded.vertices[:, axis]
+    return colours[up > 0.5].mean(axis=0), colours[up < -0.5].mean(axis=0)
+
+
+def test_a_zipped_obj_keeps_its_texture_as_vertex_colours(tmp_path):
+    path = meshes.write_textured_obj_zip(tmp_path / "scan.zip")
+    assert format_from_filename("scan.zip") == "zip"
+    sniff(path, "zip")
+    loaded = load_mesh(path, "zip")
+    sphere = meshes.textured_sphere()
+    assert loaded.vertices.shape == sphere.vertices.shape and len(loaded.faces) == len(sphere.faces)
+    upper, lower = _upper_and_lower_colours(loaded)
+    np.testing.assert_allclose(upper, [255, 0, 0], atol=1)
+    np.testing.assert_allclose(lower, [0, 0, 255], atol=1)
+    assert any("baked into vertex colours" in note for note in loaded.notes)
+
+
+def test_a_zipped_obj_without_its_image_loads_without_colours(tmp_path):
+    path = meshes.write_textured_obj_zip(tmp_path / "scan.zip", with_texture=False)
+    loaded = load_mesh(path, "zip")
+    assert loaded.vertex_colors is None
+    assert any("no texture image" in note or "could not be read" in note for note in loaded.notes)
+
+
+def test_a_zip_must_hold_one_obj_and_stay_within_bounds(tmp_path, monkeypatch):
+    import zipfile
+
+    from workers.geometry.mesh_io import archive
+
+    two = meshes.write_textured_obj_zip(tmp_path / "two.zip", extra_obj=True)
+    with pytest.raises(MeshFormatError, match="exactly one .obj"):
+        load_mesh(two, "zip")
+    none = tmp_path / "none.zip"
+    with zipfile.ZipFile(none, "w") as z:
+        z.writestr("readme.txt", "hello")
+    with pytest.raises(MeshFormatError, match="exactly one .obj"):
+        load_mesh(none, "zip")
+    monkeypatch.setattr(archive, "MAX_UNPACKED_BYTES", 1000)
+    with pytest.raises(MeshFormatError, match="unpacks to"):
+        load_mesh(meshes.write_textured_obj_zip(tmp_path / "big.zip"), "zip")
+    not_zip = meshes.write_ply(tmp_path / "box.zip", *meshes.box_mesh(1))
+    with pytest.raises(MeshFormatError, match="not a zip archive"):
+        sniff(not_zip, "zip")
+
+
+def test_a_textured_glb_bakes_its_base_colour_texture(tmp_path):
+    loaded = load_mesh(meshes.write_textured_glb(tmp_path / "tex.glb"), "glb")
+    assert loaded.vertex_colors is not None
+    # trimesh writes the sphere's z as it is: the red half is still z > 0
+    upper, lower = _upper_and_lower_colours(loaded)
+    np.testing.assert_allclose(upper, [255, 0, 0], atol=1)
+    np.testing.assert_allclose(lower, [0, 0, 255], atol=1)
+    assert any("baked the base colour texture" in note for note in loaded.notes)

@@ -13,7 +13,7 @@ import numpy as np
 
 from workers.geometry.units import UNIT_WORDS
 
-SUPPORTED_FORMATS: tuple[str, ...] = ("ply", "obj", "stl", "off", "glb", "gltf")
+SUPPORTED_FORMATS: tuple[str, ...] = ("ply", "obj", "stl", "off", "glb", "gltf", "zip")
 
 #: How much of a file :func:`sniff` reads. Headers (PLY, OFF, GLB) must end within it.
 SNIFF_HEAD_BYTES = 64 * 1024
@@ -25,6 +25,7 @@ _DISPLAY_NAMES = {
     "off": "OFF",
     "glb": "GLB",
     "gltf": "glTF",
+    "zip": "zipped OBJ",
 }
 _FORMAT_NAMES = {
     "ply": "a PLY",
@@ -33,6 +34,7 @@ _FORMAT_NAMES = {
     "off": "an OFF",
     "glb": "a GLB",
     "gltf": "a glTF",
+    "zip": "a zip",
 }
 
 

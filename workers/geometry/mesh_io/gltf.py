@@ -154,7 +154,11 @@ def _visual_kind(geometry: trimesh.Trimesh) -> str | None:
 def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     import trimesh  # heavy import, only needed for glTF
 
-    scene = trimesh.load_scene(io.BytesIO(data), file_type=fmt, process=False, skip_materials=True)
+    # materials are read only when there are textures to bake into vertex colours
+    textured = bool(tree.get("textures"))
+    scene = trimesh.load_scene(
+        io.BytesIO(data), file_type=fmt, process=False, skip_materials=not textured
+    )
     instances = []
     for node in sorted(scene.graph.nodes_geometry):
         transform, geometry_name = scene.graph[node]
@@ -169,7 +173,8 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     vertex_blocks, face_blocks, color_blocks = [], [], []
     offset = 0
     mirrored = 0
-    any_colors = any(_visual_kind(g) == "vertex" for _, _, g in instances)
+    any_colors = any(_visual_kind(g) in ("vertex", "texture") for _, _, g in instances)
+    baked = 0
     for _, transform, geometry in instances:
         vertices = np.asarray(geometry.vertices, dtype=np.float64)
         vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
@@ -186,6 +191,12 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
                 # only ColorVisuals report the "vertex" kind (TextureVisuals are "texture")
                 visual = cast("trimesh.visual.ColorVisuals", geometry.visual)
                 color_blocks.append(np.asarray(visual.vertex_colors, dtype=np.uint8))
+            elif _visual_kind(geometry) == "texture":
+                # the base colour texture sampled at each vertex's UV (trimesh's to_color)
+                texture = cast("trimesh.visual.TextureVisuals", geometry.visual)
+                sampled = np.asarray(texture.to_color().vertex_colors, dtype=np.uint8)
+                color_blocks.append(sampled.reshape(len(vertices), 4))
+                baked += 1
             else:
                 color_blocks.append(np.full((len(vertices), 4), 255, dtype=np.uint8))
     notes = [
@@ -194,9 +205,14 @@ def _load_gltf_scene(data: bytes, tree: dict, fmt: str) -> LoadedMesh:
     ]
     if mirrored:
         notes.append(f"reversed the triangle winding of {_plural(mirrored, 'mirrored instance')}")
-    if any_colors and any(_visual_kind(g) != "vertex" for _, _, g in instances):
+    if any_colors and any(_visual_kind(g) not in ("vertex", "texture") for _, _, g in instances):
         notes.append("instances without vertex colours were given white")
-    if tree.get("materials") or tree.get("textures"):
+    if baked:
+        notes.append(
+            f"baked the base colour texture of {_plural(baked, 'instance')} into vertex colours "
+            "(sampled at each vertex's UV), for the pictures"
+        )
+    elif tree.get("materials") or tree.get("textures"):
         notes.append("ignored materials and textures")
     vertices = np.concatenate(vertex_blocks)
     faces = np.concatenate(face_blocks)

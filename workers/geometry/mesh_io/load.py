@@ -8,6 +8,7 @@ import mmap
 import os
 from collections.abc import Callable
 
+from workers.geometry.mesh_io.archive import _load_zip, _sniff_zip
 from workers.geometry.mesh_io.common import (
     _FORMAT_NAMES,
     SNIFF_HEAD_BYTES,
@@ -200,6 +201,7 @@ _SNIFFERS: dict[str, Callable[[bytes, int], None]] = {
     "off": _sniff_off,
     "glb": _sniff_glb,
     "gltf": _sniff_gltf,
+    "zip": _sniff_zip,
 }
 _LOADERS: dict[str, Callable[[_FileData], LoadedMesh]] = {
     "ply": _load_ply,
@@ -208,4 +210,5 @@ _LOADERS: dict[str, Callable[[_FileData], LoadedMesh]] = {
     "off": _load_off,
     "glb": _load_glb,
     "gltf": _load_gltf,
+    "zip": _load_zip,
 }
