@@ -36,11 +36,7 @@ from bench_saliency import _auc, _masks  # noqa: E402
 from bench_simplification import measure, meshes  # noqa: E402
 
 from synthetic import PATTERNS, MouldingSpec, generate_moulding  # noqa: E402
-from tests.workers.geometry.test_displacement_saliency import (  # noqa: E402
-    bent,
-    interior,
-    jittered_sheet,
-)
+from synthetic.sheets import bent, interior, jittered_sheet  # noqa: E402
 from workers.geometry.saliency import READINGS, mesh_saliency  # noqa: E402
 
 

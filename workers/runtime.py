@@ -226,28 +226,21 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     try:
         try:
             outcome = body(ctx)
-        except MemoryError as exc:
-            log.warning("job %s (%s) ran out of memory: %r", job_id, snapshot[0], exc)
-            session.rollback()
-            _forget_blobs(rt, ctx.new_blobs)
-            ctx.new_blobs.clear()
-            detail = _out_of_memory(settings)
-            if on_failure is not None:
-                job = session.get(Job, job_id)
-                if job is not None:
-                    on_failure(session, job, detail)
-            outcome = JobOutcome.failed("Not enough memory", detail)
         except Exception as exc:
-            log.exception("job %s (%s) crashed", job_id, snapshot[0])
+            if isinstance(exc, MemoryError):  # past the worker's limit: say what to do
+                log.warning("job %s (%s) ran out of memory: %r", job_id, snapshot[0], exc)
+                title, detail = "Not enough memory", _out_of_memory(settings)
+            else:
+                log.exception("job %s (%s) crashed", job_id, snapshot[0])
+                title, detail = "The job crashed", f"{type(exc).__name__}: {exc}"
             session.rollback()
             _forget_blobs(rt, ctx.new_blobs)
             ctx.new_blobs.clear()
-            detail = f"{type(exc).__name__}: {exc}"
             if on_failure is not None:
                 job = session.get(Job, job_id)
                 if job is not None:
                     on_failure(session, job, detail)
-            outcome = JobOutcome.failed("The job crashed", detail)
+            outcome = JobOutcome.failed(title, detail)
         recorded = JobRepository(session).finish(
             job_id,
             attempt,

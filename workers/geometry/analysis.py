@@ -98,7 +98,7 @@ def analyse_mesh(
     view_size : int
         Side of the best-view image in pixels.
     up : UpAxis, optional
-        Which way is up (:func:`workers.geometry.up_axis.resolve_up_axis`); the pictures are
+        Which way is up (:func:`workers.geometry.up_axis.declared_up_axis`); the pictures are
         drawn with it pointing up. ``None``: estimated from the shape (of the simplified
         mesh: a welded surface of bounded size, where an STL's open base is still an edge).
     vertex_colors : (n, 3) or (n, 4) uint8, optional
@@ -165,8 +165,10 @@ def analyse_mesh(
 
     started = time.perf_counter()
     report(0.25, f"saliency on {len(small_vertices):,} vertices")
-    small_saliency = mesh_saliency(small_vertices, small_faces, reading=DEFAULT_READING)
-    scales = displacement_scales(small_vertices, small_faces)
+    scales = displacement_scales(small_vertices, small_faces)  # reported as used
+    small_saliency = mesh_saliency(
+        small_vertices, small_faces, reading=DEFAULT_READING, scales=scales
+    )
     work_saliency = (
         small_saliency
         if len(small_vertices) == len(work_v) and np.array_equal(small_vertices, work_v)

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial import Delaunay
 from scipy.stats import spearmanr
 
+from synthetic.sheets import bent, interior, jittered_sheet
 from workers.geometry.displacement_saliency import (
     MAX_SCALES,
     displacement_saliency,
@@ -18,28 +18,6 @@ from workers.geometry.displacement_saliency import (
 )
 from workers.geometry.saliency import READINGS, mesh_saliency
 from workers.geometry.simplify import map_to_vertices, simplify
-
-
-def jittered_sheet(n: int = 60, seed: int = 0, jitter: float = 0.35) -> tuple[np.ndarray, ...]:
-    """A unit square sampled on a jittered grid, Delaunay-triangulated: irregular triangles."""
-    rng = np.random.default_rng(seed)
-    u, w = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
-    xy = np.column_stack([u.ravel(), w.ravel()])
-    inner = (xy > 0).all(axis=1) & (xy < 1).all(axis=1)
-    xy[inner] += rng.uniform(-jitter, jitter, (inner.sum(), 2)) / (n - 1)
-    faces = Delaunay(xy).simplices.astype(np.int64)
-    return np.column_stack([xy, np.zeros(len(xy))]), faces
-
-
-def bent(vertices: np.ndarray) -> np.ndarray:
-    """The sheet with a smooth bend across x = 0.5 (flat on both sides)."""
-    out = vertices.copy()
-    out[:, 2] = 0.15 * np.tanh((vertices[:, 0] - 0.5) / 0.05)
-    return out
-
-
-def interior(vertices: np.ndarray, margin: float = 0.15) -> np.ndarray:
-    return ((vertices[:, :2] > margin) & (vertices[:, :2] < 1 - margin)).all(axis=1)
 
 
 def test_a_flat_sheet_has_no_salient_point_whatever_its_triangles() -> None:

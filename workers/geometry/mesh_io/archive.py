@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import posixpath
 import zipfile
+from collections.abc import Iterator
 from typing import cast
 
 import numpy as np
@@ -123,7 +124,7 @@ def _baked_texture(
         def namespaced(self, namespace: str) -> ArchiveResolver:
             return self
 
-        def keys(self):  # noqa: ANN202
+        def keys(self) -> Iterator[str]:
             return iter(files)
 
     try:
