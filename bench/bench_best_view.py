@@ -1,9 +1,10 @@
 """Benchmark the best 2D view (seed 001 §5.2): 300 viewpoints on a ~100k-face moulding.
 
 Targets: the whole best view (tight sphere, 300 cameras, depth-buffer visibility, Eq. 6-8)
-within 3 s wall on 2 cores, and at least 3x faster than the baseline of one embree ray per
-vertex per view (trimesh's ``RayMeshIntersector`` on embreex), run in the same process on
-the same cameras; the two visibility methods must agree on most vertices.
+within 3 s wall on 2 cores (issue 16: 1.5 s, moonshot 0.5 s), and at least 3x faster than the
+baseline of one embree ray per vertex per view (trimesh's ``RayMeshIntersector`` on
+embreex), run in the same process on the same cameras; the two visibility methods must
+agree on most vertices.
 
     python bench/bench_best_view.py                     # default depth resolution, 3 runs
     python bench/bench_best_view.py --resolutions 256 384 512 --json out.json
@@ -168,6 +169,10 @@ def main() -> None:
     main_run = runs[0]
     targets = {
         "best view <= 3 s wall (median)": bool(main_run["median_wall_s"] <= 3.0),
+        "best view <= 1.5 s wall (median; issue 16)": bool(main_run["median_wall_s"] <= 1.5),
+        "best view <= 0.5 s wall (median; issue 16's moonshot)": bool(
+            main_run["median_wall_s"] <= 0.5
+        ),
         ">= 3x faster than the ray-cast baseline": bool(
             main_run["speedup_vs_raycast_visibility"] >= 3.0
         ),

@@ -11,7 +11,13 @@ For each reading (``workers.geometry.saliency.READINGS``):
 * **Bent sheet**: mean saliency in the bend over the mean on the flat parts (should be >> 1).
 * **Ornament first**: AUC of "ornament band vs. plain members" on each generator pattern
   (the masks of ``bench_saliency._masks``); the target is "no worse than the literal reading".
-* **Cost**: wall time at 1.1 M vertices (``--large``), both readings in the same process.
+* **Geometry or triangulation**: for the default reading, the full mesh's vertices projected
+  onto the simplified surface (same triangles, the simplified geometry) against the full mesh
+  ("geometry"), and against the simplification ("triangulation"): which of the two changes
+  the saliency.
+* **Cost**: wall time at 1.1 M vertices (``--large``), every reading in the same process; for
+  the diffusion reading also the direct solve at full resolution (no clustering), and the
+  Spearman of the served result against it.
 
     python bench/bench_fig8.py --json docs/bench/fig8.json [--large]
 """
@@ -26,6 +32,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit, prange
+from scipy.stats import spearmanr
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 for entry in (REPO_ROOT, REPO_ROOT / "bench"):
@@ -37,7 +45,79 @@ from bench_simplification import measure, meshes  # noqa: E402
 
 from synthetic import PATTERNS, MouldingSpec, generate_moulding  # noqa: E402
 from synthetic.sheets import bent, interior, jittered_sheet  # noqa: E402
-from workers.geometry.saliency import READINGS, mesh_saliency  # noqa: E402
+from workers.geometry.diffusion_saliency import diffusion_saliency  # noqa: E402
+from workers.geometry.saliency import DEFAULT_READING, READINGS, mesh_saliency  # noqa: E402
+from workers.geometry.simplify import map_to_vertices, simplify  # noqa: E402
+
+
+@njit(cache=True)
+def _closest_on_triangle(p, a, b, c):  # type: ignore[no-untyped-def]
+    """Barycentric coordinates of the point of triangle abc closest to p (Ericson 2005, 5.1.5)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return 1.0, 0.0, 0.0
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        t = d1 / (d1 - d3)
+        return 1 - t, t, 0.0
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        t = d2 / (d2 - d6)
+        return 1 - t, 0.0, t
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return 0.0, 1 - t, t
+    scale = 1.0 / (va + vb + vc)
+    return 1 - (vb + vc) * scale, vb * scale, vc * scale
+
+
+@njit(parallel=True, cache=True)
+def _project_kernel(points, v, f, candidates, out):  # type: ignore[no-untyped-def]
+    for i in prange(points.shape[0]):
+        best = np.inf
+        for t in candidates[i]:
+            a, b, c = v[f[t, 0]], v[f[t, 1]], v[f[t, 2]]
+            u, w1, w2 = _closest_on_triangle(points[i], a, b, c)
+            q = u * a + w1 * b + w2 * c
+            d = ((points[i] - q) ** 2).sum()
+            if d < best:
+                best = d
+                out[i] = q
+
+
+def project(points: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Each point moved to the closest point of the nearest of 8 faces (by centroid)."""
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(v[f].mean(axis=1)).query(points, k=min(8, len(f)), workers=-1)[1]
+    out = np.array(points, dtype=np.float64)
+    candidates = np.asarray(near, dtype=np.int64).reshape(len(points), -1)
+    _project_kernel(out.copy(), v, f, candidates, out)
+    return out
+
+
+def geometry_or_triangulation(vertices: np.ndarray, faces: np.ndarray) -> dict:
+    """Spearman of the default reading: full vs projected (geometry), projected vs simplified."""
+    small_v, small_f = simplify(vertices, faces, target_faces=max(4, len(faces) // 10))
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces.ravel()] = True
+    full = mesh_saliency(vertices, faces)
+    projected = mesh_saliency(project(vertices, small_v, small_f), faces)
+    small = map_to_vertices(mesh_saliency(small_v, small_f), small_v, vertices)
+    return dict(
+        geometry=float(spearmanr(full[used], projected[used])[0]),
+        triangulation=float(spearmanr(projected[used], small[used])[0]),
+    )
 
 
 def sheets(reading: str) -> dict:
@@ -68,8 +148,34 @@ def ornament(reading: str, vertices: int) -> dict:
     return out
 
 
+def _large_moulding():  # type: ignore[no-untyped-def]
+    return generate_moulding(MouldingSpec(pattern="egg-and-dart", target_vertices=1_100_000))
+
+
+def _high_water_kib() -> int:
+    # VmHWM, not ru_maxrss: Linux carries ru_maxrss across exec, so a child started by a
+    # big parent would report the parent's peak
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    raise RuntimeError("no VmHWM in /proc/self/status")
+
+
+def peak_growth(reading: str, mesh: Path) -> float:
+    """GiB the reading adds to the peak RSS of a fresh process that loaded the mesh (.npz)."""
+    with np.load(mesh) as stored:
+        vertices, faces = stored["vertices"], stored["faces"]
+    mesh_saliency(vertices[:3], np.array([[0, 1, 2]]), reading=reading)  # compile first
+    before = _high_water_kib()
+    mesh_saliency(vertices, faces, reading=reading)
+    return (_high_water_kib() - before) / 2**20
+
+
 def large(repeat: int) -> dict:
-    g = generate_moulding(MouldingSpec(pattern="egg-and-dart", target_vertices=1_100_000))
+    import subprocess
+    import tempfile
+
+    g = _large_moulding()
     out: dict = {"vertices": int(len(g.vertices))}
     for reading in READINGS:
         times = []
@@ -78,6 +184,23 @@ def large(repeat: int) -> dict:
             mesh_saliency(g.vertices, g.faces, reading=reading)
             times.append(time.perf_counter() - start)
         out[reading] = times
+    served = mesh_saliency(g.vertices, g.faces)
+    start = time.perf_counter()
+    direct = diffusion_saliency(g.vertices, g.faces, direct_vertices=len(g.vertices))
+    out["diffusion_direct_s"] = time.perf_counter() - start
+    out["diffusion_served_vs_direct_spearman"] = float(spearmanr(served, direct)[0])
+    with tempfile.TemporaryDirectory() as scratch:
+        stored = Path(scratch) / "mesh.npz"
+        np.savez(stored, vertices=g.vertices, faces=g.faces)
+        out["peak_growth_gib"] = {
+            reading: float(
+                subprocess.run(
+                    [sys.executable, __file__, "--peak", reading, "--peak-mesh", str(stored)],
+                    check=True, capture_output=True, text=True,
+                ).stdout.split()[-1]
+            )
+            for reading in READINGS
+        }  # fmt: skip
     return out
 
 
@@ -87,22 +210,32 @@ def main() -> None:
     parser.add_argument("--large", action="store_true", help="also time 1.1 M vertices")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--peak", choices=READINGS, help="(internal) print one peak growth")
+    parser.add_argument("--peak-mesh", type=Path, help="(internal) the mesh for --peak")
     args = parser.parse_args()
+    if args.peak:
+        print(peak_growth(args.peak, args.peak_mesh))
+        return
     warm = generate_moulding(MouldingSpec(target_vertices=1_000))
     for reading in READINGS:
         mesh_saliency(warm.vertices, warm.faces, reading=reading)
 
     record: dict = {"fig8": [], "sheets": {}, "ornament_auc": {}}
-    print("| mesh | vertices | " + " | ".join(f"Spearman ({r})" for r in READINGS) + " |")
-    print("|---|---|" + "---|" * len(READINGS))
+    print(
+        "| mesh | vertices | "
+        + " | ".join(f"Spearman ({r})" for r in READINGS)
+        + f" | {DEFAULT_READING}: geometry | {DEFAULT_READING}: triangulation |"
+    )
+    print("|---|---|" + "---|" * (len(READINGS) + 2))
     scores: dict[str, list[float]] = {r: [] for r in READINGS}
     for name, vertices, faces in meshes(args.moulding_vertices):
         row = {"mesh": name, "vertices": int(len(vertices))}
         for reading in READINGS:
             row[reading] = measure(name, vertices, faces, 0.1, {"reading": reading})["spearman"]
             scores[reading].append(row[reading])
+        row.update(geometry_or_triangulation(vertices, faces))
         record["fig8"].append(row)
-        cells = " | ".join(f"{row[r]:.3f}" for r in READINGS)
+        cells = " | ".join(f"{row[r]:.3f}" for r in [*READINGS, "geometry", "triangulation"])
         print(f"| {name} | {len(vertices):,} | {cells} |", flush=True)
     for reading in READINGS:
         s = scores[reading]
@@ -131,6 +264,10 @@ def main() -> None:
         print(
             "\n1.1 M vertices, wall s: "
             + ", ".join(f"{r} median {statistics.median(record['large'][r]):.2f}" for r in READINGS)
+            + f"; diffusion direct {record['large']['diffusion_direct_s']:.1f} s, served vs direct"
+            f" Spearman {record['large']['diffusion_served_vs_direct_spearman']:.3f}"
+            + "; peak RSS growth GiB: "
+            + ", ".join(f"{r} {g:.2f}" for r, g in record["large"]["peak_growth_gib"].items())
         )
     if args.json:
         args.json.write_text(json.dumps(record, indent=2))

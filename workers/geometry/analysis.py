@@ -4,9 +4,9 @@ descriptors (seed 001 §5). Pure: arrays in, arrays and bytes out; the task stor
 Saliency and the best view run on a quadric simplification (the paper's Fig. 8: saliency is
 insensitive to simplification), and the saliency is mapped back to every original vertex,
 so the coloured mesh and the descriptors belong to the scan as uploaded. The saliency is the
-displacement reading (:mod:`workers.geometry.displacement_saliency`): the literal reading
-does not survive simplification (Fig. 8 Spearman 0.00), the displacement reading does to
-about 0.7 (``docs/saliency.md``), so what is served above 100 k faces follows the shape.
+diffusion reading (:mod:`workers.geometry.diffusion_saliency`): the literal reading does not
+survive simplification (Fig. 8 Spearman 0.00), the diffusion reading does (median 0.94, worst
+0.86; ``docs/saliency.md``), so what is served above 100 k faces follows the shape.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from workers.geometry.decimate import working_mesh
-from workers.geometry.displacement_saliency import displacement_scales
+from workers.geometry.diffusion_saliency import STEPS
 from workers.geometry.mesh_write import encode_ply
 from workers.geometry.pictures import (
     colour_picture,
@@ -165,7 +165,7 @@ def analyse_mesh(
 
     started = time.perf_counter()
     report(0.25, f"saliency on {len(small_vertices):,} vertices")
-    scales = displacement_scales(small_vertices, small_faces)  # reported as used
+    scales = STEPS  # reported as used
     small_saliency = mesh_saliency(
         small_vertices, small_faces, reading=DEFAULT_READING, scales=scales
     )

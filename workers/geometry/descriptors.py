@@ -315,7 +315,7 @@ def saliency_histogram(
         Triangles; their total area must be positive.
     saliency : (n,) array_like of float
         Per-vertex saliency, finite and non-negative (e.g.
-        :func:`workers.geometry.saliency.mesh_saliency`), not zero everywhere on the surface.
+        :func:`workers.geometry.saliency.mesh_saliency`).
     bins : int, default SALIENCY_BINS (32)
         Histogram bins over ``[0, max_ratio]``.
     max_ratio : float, default SALIENCY_MAX_RATIO (3.0)
@@ -327,13 +327,15 @@ def saliency_histogram(
     (bins,) numpy.ndarray of float64
         Fraction of the surface area in each bin (non-negative, sums to 1): bin ``i`` holds the
         vertices with ``s / mean(s)`` in ``[i, i + 1) * max_ratio / bins``, each counted with
-        its one-third-ring area (:func:`vertex_areas`); ``mean(s)`` is weighted alike.
+        its one-third-ring area (:func:`vertex_areas`); ``mean(s)`` is weighted alike. A
+        saliency that is zero on the whole surface (a flat plate, for the diffusion reading)
+        puts all of it in the first bin.
 
     Raises
     ------
     ValueError
         For a malformed mesh, a mesh of zero area, a saliency array of the wrong shape, with
-        negative or non-finite values or with a zero mean, ``bins < 1`` or ``max_ratio <= 0``.
+        negative or non-finite values, ``bins < 1`` or ``max_ratio <= 0``.
 
     Notes
     -----
@@ -366,8 +368,8 @@ def saliency_histogram(
     if not total > 0:
         raise ValueError("the mesh has zero surface area: the histogram is undefined")
     mean = float(weights @ s) / total
-    if not mean > 0:
-        raise ValueError("the saliency is zero on the whole surface: the histogram is undefined")
+    if not mean > 0:  # a flat plate: nothing stands out, all of it at the bottom
+        return np.eye(n_bins)[0]
     used = weights > 0  # unreferenced vertices have no area and do not count
     ratio = s[used] / mean
     index = np.minimum((ratio * (n_bins / max_ratio)).astype(np.int64), n_bins - 1)

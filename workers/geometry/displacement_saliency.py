@@ -55,8 +55,8 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
-from workers.geometry.mesh_check import checked_faces, checked_vertices
 from workers.geometry.saliency import KERNEL_LAUNCH, stochastic_laplacian
+from workers.geometry.surface_measures import surface_measures, unit_mesh
 
 __all__ = [
     "MAX_SCALES",
@@ -128,52 +128,6 @@ def _walk_step(
         )
 
 
-@njit(cache=True)
-def _mesh_measures(p: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Area-weighted unit vertex normals, the surface area, and the mean squared side length
-    (each face's three sides), in one pass over the faces.
-
-    The normals equal those of :func:`workers.geometry.render.camera.vertex_normals` (bit for
-    bit on a 1.1 M-vertex moulding); this pass takes 0.03 s there, the numpy version 0.44 s
-    for the normals alone.
-    """
-    normals = np.zeros_like(p)
-    area2 = 0.0
-    squared = 0.0
-    for t in range(f.shape[0]):
-        a, b, c = f[t, 0], f[t, 1], f[t, 2]
-        u0, u1, u2 = p[b, 0] - p[a, 0], p[b, 1] - p[a, 1], p[b, 2] - p[a, 2]
-        w0, w1, w2 = p[c, 0] - p[a, 0], p[c, 1] - p[a, 1], p[c, 2] - p[a, 2]
-        n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
-        area2 += np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        d0, d1, d2 = w0 - u0, w1 - u1, w2 - u2
-        squared += u0 * u0 + u1 * u1 + u2 * u2 + w0 * w0 + w1 * w1 + w2 * w2
-        squared += d0 * d0 + d1 * d1 + d2 * d2
-        for corner in (a, b, c):
-            normals[corner, 0] += n0
-            normals[corner, 1] += n1
-            normals[corner, 2] += n2
-    for i in range(p.shape[0]):
-        length = np.sqrt(normals[i, 0] ** 2 + normals[i, 1] ** 2 + normals[i, 2] ** 2)
-        if length > 0.0:
-            normals[i, 0] /= length
-            normals[i, 1] /= length
-            normals[i, 2] /= length
-    mean_squared = squared / (3.0 * f.shape[0]) if f.shape[0] > 0 else 0.0
-    return normals, 0.5 * area2, mean_squared
-
-
-def _unit_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    v = checked_vertices(vertices)
-    f = checked_faces(faces, len(v), allow_empty=True)
-    centred = v - v.mean(axis=0) if len(v) else v
-    # scaled to a unit RMS radius (rotation-invariant, unlike a bounding box): the result is
-    # unitless, and the spread E|p|² - |E p|² loses no digits to a far-away origin
-    radius = float(np.sqrt(np.einsum("ij,ij->i", centred, centred).mean())) if len(v) else 0.0
-    p = centred / radius if radius > 0 else centred
-    return p, f, radius
-
-
 def _scales_for(area: float, squared: float, max_scales: int) -> int:
     if squared <= 0.0:
         return 2
@@ -198,10 +152,10 @@ def displacement_scales(
         ``round(AREA_FRACTION x area / h²)`` clipped to ``[2, max_scales]``, ``h`` the
         root-mean-square edge length; 2 for a mesh without faces or area.
     """
-    p, f, _ = _unit_mesh(vertices, faces)
+    p, f, _ = unit_mesh(vertices, faces)
     if len(f) == 0:
         return 2
-    _, area, squared = _mesh_measures(p, f)
+    _, area, squared = surface_measures(p, f)
     return _scales_for(area, squared, max_scales)
 
 
@@ -256,11 +210,11 @@ def displacement_saliency(
     for name, value in checked.items():
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 2:
             raise ValueError(f"{name} must be an integer >= 2, not {value!r}")
-    p, f, radius = _unit_mesh(vertices, faces)
+    p, f, radius = unit_mesh(vertices, faces)
     out = np.zeros(len(p))
     if len(p) == 0 or len(f) == 0 or radius <= 0.0:
         return out
-    normals, area, squared = _mesh_measures(p, f)
+    normals, area, squared = surface_measures(p, f)
     k_max = int(scales) if scales is not None else _scales_for(area, squared, int(max_scales))
     walk = stochastic_matrix(p, f)
     active = np.diff(walk.indptr) > 0

@@ -88,7 +88,10 @@ def colour_map(levels: ArrayLike) -> NDArray[np.uint8]:
 
 
 #: Decades of saliency shown below its 99th percentile (lower values take the lowest colour).
-DISPLAY_DECADES: float = 3.0
+#: The diffusion reading is a curvature: on a moulding most of it lies within a decade of the
+#: top, and at 3 decades every curved surface took the same orange (looked at side by side
+#: with 1.5, 1 and a linear scale on Laurana and three mouldings).
+DISPLAY_DECADES: float = 1.0
 
 
 def saliency_levels(

@@ -2,10 +2,12 @@
 
 :func:`mesh_saliency` dispatches on ``reading`` (:data:`READINGS`):
 
-- ``"displacement"`` (the default): the loss of detail of the vertex matrix ``P`` over the
-  k-ring hierarchy, as the paper's prose describes it
-  (:mod:`workers.geometry.displacement_saliency`). It follows the shape: Fig. 8 Spearman
-  about 0.7 where the literal reading scores 0.00 (``docs/saliency.md``).
+- ``"diffusion"`` (the default): the loss of detail of the vertex matrix ``P`` under heat
+  flow on the surface, the random walk of the paper's prose taken on the surface rather than
+  on the mesh graph (:mod:`workers.geometry.diffusion_saliency`). It does not depend on the
+  triangulation: Fig. 8 Spearman 0.95 median, 0.87 worst (``docs/saliency.md``).
+- ``"displacement"``: the same loss of detail under the stochastic Laplacian's walk on the
+  mesh graph (:mod:`workers.geometry.displacement_saliency`); Fig. 8 about 0.77.
 - ``"literal"``: Algorithm 1 exactly as written, below, kept so every earlier figure stays
   reproducible. It compares transition matrices, which depend on the triangulation only.
 
@@ -56,6 +58,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
+from workers.geometry.diffusion_saliency import STEPS, diffusion_saliency
 from workers.geometry.mesh_check import checked_faces, checked_vertices
 
 __all__ = [
@@ -72,9 +75,9 @@ __all__ = [
 ]
 
 #: The readings of Algorithm 1 :func:`mesh_saliency` knows (see the module notes).
-READINGS: tuple[str, ...] = ("displacement", "literal")
+READINGS: tuple[str, ...] = ("diffusion", "displacement", "literal")
 #: The reading the analysis serves.
-DEFAULT_READING: str = "displacement"
+DEFAULT_READING: str = "diffusion"
 #: Number of scales ``K`` of the literal reading (``F(1) .. F(K)``). See docs/saliency.md.
 DEFAULT_SCALES: int = 5
 #: Precision ``λ`` of the literal reading: entries of a normalised row below it are set to
@@ -440,17 +443,18 @@ def mesh_saliency(
         Vertex positions. The result is invariant to rigid motion and uniform scale.
     faces : (m, 3) int
         Triangles as vertex indices in ``[0, n)``; duplicates count once.
-    reading : {"displacement", "literal"}, default DEFAULT_READING
+    reading : {"diffusion", "displacement", "literal"}, default DEFAULT_READING
         Which reading of Algorithm 1 (module notes).
     scales : int, optional
-        ``K >= 2``. ``None``: :data:`DEFAULT_SCALES` for the literal reading, chosen from the
-        surface for the displacement reading
+        ``K >= 2``. ``None``: :data:`DEFAULT_SCALES` for the literal reading,
+        :data:`workers.geometry.diffusion_saliency.STEPS` for the diffusion reading, chosen
+        from the surface for the displacement reading
         (:func:`workers.geometry.displacement_saliency.displacement_scales`).
     threshold : float, optional
         The precision ``λ`` in ``[0, 1)`` of the literal reading (``None``:
         :data:`DEFAULT_THRESHOLD`): after each step, entries of a normalised row strictly below
-        it are set to zero (no renormalisation follows). The displacement reading keeps every
-        entry; only ``None`` or 0 are accepted for it.
+        it are set to zero (no renormalisation follows). The diffusion and displacement readings
+        keep every entry; only ``None`` or 0 are accepted for them.
     block_rows : int, default DEFAULT_BLOCK_ROWS
         Literal reading: rows per block handed to a worker in turn; does not change the result.
     threads : int, optional
@@ -468,7 +472,7 @@ def mesh_saliency(
     ValueError
         For an unknown reading, arrays of the wrong shape or type, non-finite vertices,
         out-of-range indices, ``scales < 2``, ``threshold`` outside ``[0, 1)`` (or non-zero for
-        the displacement reading), ``block_rows < 1`` or ``threads < 1``.
+        the diffusion and displacement readings), ``block_rows < 1`` or ``threads < 1``.
 
     References
     ----------
@@ -481,9 +485,11 @@ def mesh_saliency(
     """
     if reading not in READINGS:
         raise ValueError(f"reading must be one of {', '.join(READINGS)}, not {reading!r}")
+    if reading != "literal" and threshold not in (None, 0, 0.0):
+        raise ValueError(f"the {reading} reading keeps every entry: threshold must be 0")
+    if reading == "diffusion":
+        return diffusion_saliency(vertices, faces, steps=STEPS if scales is None else scales)
     if reading == "displacement":
-        if threshold not in (None, 0, 0.0):
-            raise ValueError("the displacement reading keeps every entry: threshold must be 0")
         # imported here: that module builds on this one's Laplacian
         from workers.geometry.displacement_saliency import displacement_saliency
 

@@ -214,6 +214,9 @@ def test_saliency_histogram_edge_cases_and_validation(mouldings):
     vertices, faces, saliency = mouldings["egg-coarse"]
     constant = saliency_histogram(vertices, faces, np.full(len(vertices), 2.0), bins=6)
     np.testing.assert_array_equal(constant, [0, 0, 1, 0, 0, 0])  # s / mean = 1 in [1, 1.5)
+    # a flat plate's saliency is zero everywhere: nothing stands out, all area at the bottom
+    flat = saliency_histogram(vertices, faces, np.zeros_like(saliency), bins=6)
+    np.testing.assert_array_equal(flat, [1, 0, 0, 0, 0, 0])
     with_zeros = saliency.copy()
     with_zeros[:10] = 0.0
     assert np.isfinite(saliency_histogram(vertices, faces, with_zeros)).all()
@@ -228,7 +231,6 @@ def test_saliency_histogram_edge_cases_and_validation(mouldings):
         (saliency[:-1], "one per vertex"),
         (-saliency, "non-negative"),
         (np.where(np.arange(len(saliency)) == 3, np.nan, saliency), "finite"),
-        (np.zeros_like(saliency), "zero on the whole surface"),
     ]:
         with pytest.raises(ValueError, match=message):
             saliency_histogram(vertices, faces, bad)

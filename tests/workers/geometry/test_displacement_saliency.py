@@ -132,12 +132,14 @@ def test_bad_parameters_are_refused(kwargs, message) -> None:
 def test_mesh_saliency_dispatches_on_the_reading() -> None:
     v, f = jittered_sheet(12)
     curved = bent(v)
-    assert set(READINGS) == {"displacement", "literal"}
-    np.testing.assert_array_equal(mesh_saliency(curved, f), displacement_saliency(curved, f))
+    assert set(READINGS) == {"diffusion", "displacement", "literal"}
+    np.testing.assert_array_equal(
+        mesh_saliency(curved, f, reading="displacement"), displacement_saliency(curved, f)
+    )
     with pytest.raises(ValueError, match="reading must be one of"):
         mesh_saliency(curved, f, reading="cotangent")
     with pytest.raises(ValueError, match="threshold must be 0"):
-        mesh_saliency(curved, f, threshold=0.03)
+        mesh_saliency(curved, f, reading="displacement", threshold=0.03)
 
 
 def _reference(vertices: np.ndarray, faces: np.ndarray, scales: int) -> np.ndarray:

@@ -291,7 +291,10 @@ def test_saliency_colours_are_log_scaled_and_robust():
     assert levels.min() == 0.0 and levels.max() == 1.0
     assert np.all(np.diff(levels[:100]) >= 0)
     assert levels[99] - levels[0] > 0.9  # one outlier does not squash the rest
-    assert levels[49] > 0.75  # log scale: 50 is near the top of 1..100
+    assert levels[49] > 0.65  # log scale: 50 is well above the middle of 1..100 (linear: 0.49)
+    # more than DISPLAY_DECADES below the 99th percentile (~100) take the lowest colour
+    floor = 100 * 10.0**-pictures.DISPLAY_DECADES
+    assert (levels[: int(floor) - 1] == 0).all() and levels[int(floor) + 1] > 0
     colours = pictures.saliency_colours(s)
     assert colours.shape == (len(s), 4) and colours.dtype == np.uint8
     assert np.all(colours[:, 3] == 255)

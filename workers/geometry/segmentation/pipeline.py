@@ -70,7 +70,7 @@ def _analyse(
     tick = time.perf_counter()
     if saliency is None:
         # the literal reading the candidate filters were tuned with (docs/segmentation.md);
-        # moving segmentation to the displacement reading is measured with its own targets
+        # moving segmentation to the diffusion reading is measured with its own targets
         small_saliency = mesh_saliency(smoothed, small_f, reading="literal")
     else:  # the caller's per-vertex saliency, from the input vertex nearest each one
         _, nearest = cKDTree(vertices).query(small_v)
