@@ -143,7 +143,9 @@ async def _scans(
 
 
 async def _similarity(session: SessionDep, settings: SettingsDep) -> SimilarityService:
-    return SimilarityService(session, settings.base_iri)
+    return SimilarityService(
+        session, settings.base_iri, cache_entries=settings.similarity_cache_entries
+    )
 
 
 AnalysesDep = Annotated[AnalysisService, Depends(_analyses)]

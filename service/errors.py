@@ -79,6 +79,14 @@ class Forbidden(AppError):
     status, type_slug, title = 403, "forbidden", "Not allowed for this key"
 
 
+class TooManyRequests(AppError):
+    status, type_slug, title = 429, "too-many-requests", "Too many requests at once"
+
+    def __init__(self, detail: str, *, retry_after: int = 1, **extensions: Any) -> None:
+        super().__init__(detail, **extensions)
+        self.headers["Retry-After"] = str(retry_after)
+
+
 class ServiceUnavailable(AppError):
     status, type_slug, title = 503, "unavailable", "A backing service is unavailable"
 

@@ -98,6 +98,25 @@ class Settings(BaseSettings):
         le=1000,
         description="Best-view prefilter: how many candidates SIFT flow re-ranks",
     )
+    similarity_cache_entries: int = Field(
+        default=1024,
+        ge=0,
+        le=1_000_000,
+        description="Rankings kept per API process, by (query, method, prefilter, collection "
+        "version); 0 turns the cache off",
+    )
+    costly_similarity_anonymous: bool = Field(
+        default=False,
+        description="Let clients without a key use the re-ranking methods (`siftflow`: up to "
+        "a prefilter's worth of SIFT-flow alignments a query); cached answers are served to "
+        "anyone either way",
+    )
+    costly_similarity_per_key: int = Field(
+        default=1,
+        ge=1,
+        le=100,
+        description="Re-ranking queries one key may have running at once (more get a 429)",
+    )
     siftflow_fanout: bool | None = Field(
         default=None,
         description="Re-rank on the workers' `similarity` queue (a Celery group) rather than "

@@ -18,6 +18,7 @@ from service.deps import (
     BlobsDep,
     CuratorKey,
     JobsDep,
+    OptionalKey,
     ScansDep,
     SessionDep,
     SettingsDep,
@@ -30,17 +31,20 @@ from service.errors import (
     InvalidMesh,
     NotFound,
     PayloadTooLarge,
+    TooManyRequests,
     Unauthorized,
     UnsupportedMediaType,
     problem_responses,
 )
 from service.jobs.kinds import SEARCH
 from service.jobs.models import Job, JobStatus
+from service.keys.models import ApiKey
 from service.keys.permissions import Permission, role_allows
 from service.scans.upload import mesh_upload_body, receive_upload
 from service.settings import Settings
+from service.similarity.admission import COSTLY_QUERIES
 from service.similarity.rerank import CeleryReranker, LocalReranker, Reranker
-from service.similarity.service import Match, QueryFeatures, Ranking
+from service.similarity.service import MAX_K, Admission, Match, QueryFeatures, Ranking
 from workers.geometry.retrieval_methods import METHODS
 
 router = APIRouter(tags=["similarity"])
@@ -84,6 +88,7 @@ class SimilarPage(BaseModel):
     method: str
     items: list[SimilarScan]
     rerank: RerankInfo | None = None
+    cached: bool = False  # the ranking was computed for an earlier request
     links: dict[str, str] = {}
 
 
@@ -113,11 +118,35 @@ def _rerank_info(ranking: Ranking) -> RerankInfo | None:
     )
 
 
-def _ranking_options(request: Request, settings: Settings, blobs: BlobStore) -> dict[str, Any]:
+def _ranking_options(
+    request: Request, settings: Settings, blobs: BlobStore, key: ApiKey | None, method: str
+) -> dict[str, Any]:
     return {
         "reranker": _reranker(request, settings, blobs),
         "prefilter": settings.similarity_prefilter,
+        "admit": _admission(request, settings, key, method),
     }
+
+
+def _admission(request: Request, settings: Settings, key: ApiKey | None, method: str) -> Admission:
+    """Who may start the re-ranking (only asked when the answer is not cached)."""
+
+    def admit() -> Any:
+        if key is None and not settings.costly_similarity_anonymous:
+            raise Unauthorized(
+                f"method={method} aligns up to {settings.similarity_prefilter} best views "
+                "with SIFT flow for this query (seconds of CPU), so it needs an API key of any "
+                "role; rankings already computed are served to anyone, and d2 and "
+                "saliency-histogram need no key"
+            )
+        client = f"key:{key.id}" if key is not None else f"address:{_address(request)}"
+        return COSTLY_QUERIES.admit(client, settings.costly_similarity_per_key)
+
+    return admit
+
+
+def _address(request: Request) -> str:
+    return request.client.host if request.client is not None else "unknown"
 
 
 def _page(ranking: Ranking, method: str, **ids: Any) -> SimilarPage:
@@ -125,6 +154,7 @@ def _page(ranking: Ranking, method: str, **ids: Any) -> SimilarPage:
         method=method,
         items=_items(ranking.matches),
         rerank=_rerank_info(ranking),
+        cached=ranking.cached,
         **ids,
     )
 
@@ -143,7 +173,7 @@ def _reranker(request: Request, settings: Settings, blobs: BlobStore) -> Reranke
 @router.get(
     "/scans/{scan_id}/similar",
     response_model=SimilarPage,
-    responses=problem_responses(NotFound, Conflict),
+    responses=problem_responses(NotFound, Conflict, Unauthorized, TooManyRequests),
 )
 def similar_scans(
     scan_id: str,
@@ -151,14 +181,17 @@ def similar_scans(
     similarity: SimilarityDep,
     settings: SettingsDep,
     blobs: BlobsDep,
-    k: Annotated[int, Query(ge=1, le=100)] = 10,
+    key: OptionalKey,
+    k: Annotated[int, Query(ge=1, le=MAX_K)] = 10,
     method: Annotated[str, _method_query()] = "d2",
 ) -> SimilarPage:
     """The k analysed scans most like this one, nearest first, with their best views, by
-    one of the registered ranking methods (the `method` parameter)."""
+    one of the registered ranking methods (the `method` parameter). Rankings are cached until
+    the collection changes (`cached` says so). A re-ranking method (`siftflow`) needs an API
+    key unless its ranking is cached, and one key runs a bounded number at once (429)."""
     _checked(method)
     ranking = similarity.similar(
-        scan_id, k=k, method=method, **_ranking_options(request, settings, blobs)
+        scan_id, k=k, method=method, **_ranking_options(request, settings, blobs, key, method)
     )
     return _page(ranking, method, scan_id=scan_id)
 
@@ -253,7 +286,7 @@ async def search_by_mesh(
     response_model=SimilarPage,
     responses={
         202: {"description": "The query mesh is still being analysed; poll again"},
-        **problem_responses(NotFound, InvalidMesh),
+        **problem_responses(NotFound, InvalidMesh, Unauthorized, TooManyRequests),
     },
 )
 def search_results(
@@ -263,11 +296,13 @@ def search_results(
     similarity: SimilarityDep,
     settings: SettingsDep,
     blobs: BlobsDep,
-    k: Annotated[int, Query(ge=1, le=100)] = 10,
+    key: OptionalKey,
+    k: Annotated[int, Query(ge=1, le=MAX_K)] = 10,
     method: Annotated[str, _method_query()] = "siftflow",
 ) -> SimilarPage | JSONResponse:
     """The k analysed scans most like a search's query mesh, once it is analysed (202
-    with the job's progress until then; a mesh that could not be analysed is a 422)."""
+    with the job's progress until then; a mesh that could not be analysed is a 422).
+    Cached and admitted as `GET /scans/{id}/similar`."""
     _checked(method)
     job = session.get(Job, search_id)
     if job is None or job.kind != SEARCH.name:
@@ -292,8 +327,9 @@ def search_results(
         )
     query = QueryFeatures.of(job.result["features"])
     ranking = similarity.rank(
-        query, k=k, method=method, **_ranking_options(request, settings, blobs)
-    )
+        query, k=k, method=method, query_id=f"search:{job.id}",
+        **_ranking_options(request, settings, blobs, key, method),
+    )  # fmt: skip
     links = {"query_best_view": f"/jobs/{job.id}/files/best-view.png", "job": f"/jobs/{job.id}"}
     return _page(ranking, method, search_id=job.id, links=links)
 

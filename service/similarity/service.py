@@ -5,7 +5,9 @@ is an E13 Attribute Assignment for a curator to accept or reject."""
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -23,6 +25,10 @@ from workers.geometry.retrieval import labels_by_facet, mould_probability, vote_
 from workers.geometry.retrieval_methods import DESCRIPTORS, METHODS
 
 KIND_METHOD = "flat-boundary-fraction"
+#: The most neighbours one request may ask for (the routes' bound on ``k``).
+MAX_K = 100
+#: Entered around a ranking's costly work (re-ranking); may refuse it by raising.
+Admission = Callable[[], AbstractContextManager[None]]
 #: Candidates the best-view prefilter keeps for SIFT-flow re-ranking: the setting's default.
 SIFTFLOW_PREFILTER: int = Settings.model_fields["similarity_prefilter"].default
 
@@ -40,11 +46,12 @@ class CollectionMatrices:
         self._entries: dict[tuple[str, str], tuple[Any, list[str], np.ndarray, list[str]]] = {}
 
     def matrix(
-        self, features: FeaturesRepository, method: str
+        self, features: FeaturesRepository, method: str, stamp: tuple[Any, ...] | None = None
     ) -> tuple[list[str], np.ndarray, list[str]]:
-        """(scan ids, (n, b) descriptors, best-view hashes) for ``method``."""
-        stamp = features.stamp()
-        key = (str(features.session.get_bind().engine.url), method)
+        """(scan ids, (n, b) descriptors, best-view hashes) for ``method``; ``stamp`` is
+        :meth:`FeaturesRepository.stamp` when the caller has just read it."""
+        stamp = features.stamp() if stamp is None else stamp
+        key = (_database(features), method)
         with self._lock:
             entry = self._entries.get(key)
         if entry is not None and entry[0] == stamp:
@@ -59,7 +66,48 @@ class CollectionMatrices:
         return scan_ids, matrix, views
 
 
+def _database(features: FeaturesRepository) -> str:
+    return str(features.session.get_bind().engine.url)
+
+
 COLLECTIONS = CollectionMatrices()
+
+
+class RankingCache:
+    """Whole rankings (scan ids nearest first, their distances, how they were re-ranked) by
+    (database, query, method, candidates considered, collection version), least recently
+    used first out. A repeated ``/similar?method=siftflow`` costs a lookup instead of up to
+    a prefilter's worth of alignments; any change to ``scan_features`` (a scan analysed,
+    re-analysed or deleted) changes the version, so a stale ranking is never served."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._entries: OrderedDict[tuple[Any, ...], tuple[list[str], np.ndarray, Any]] = (
+            OrderedDict()
+        )
+
+    def get(self, key: tuple[Any, ...]) -> tuple[list[str], np.ndarray, Any] | None:
+        with self._lock:
+            entry = self._entries.get(key)
+            if entry is not None:
+                self._entries.move_to_end(key)
+            return entry
+
+    def put(
+        self, key: tuple[Any, ...], entry: tuple[list[str], np.ndarray, Any], capacity: int
+    ) -> None:
+        with self._lock:
+            self._entries[key] = entry
+            self._entries.move_to_end(key)
+            while len(self._entries) > capacity:
+                self._entries.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+
+RANKINGS = RankingCache()
 
 
 class Match(NamedTuple):
@@ -89,13 +137,15 @@ class QueryFeatures(NamedTuple):
 class Ranking(NamedTuple):
     matches: list[Match]
     reranked: Reranked | None  # how SIFT flow re-ranked, for method=siftflow
+    cached: bool = False  # served from the ranking cache (no work done for this request)
 
 
 class SimilarityService:
-    def __init__(self, session: Session, base_iri: str) -> None:
+    def __init__(self, session: Session, base_iri: str, *, cache_entries: int = 0) -> None:
         self.session = session
         self.features_of = FeaturesRepository(session)
         self.base = base_iri
+        self.cache_entries = cache_entries
 
     # --- features ------------------------------------------------------------------------
 
@@ -134,7 +184,7 @@ class SimilarityService:
 
     def similar(
         self, scan_id: str, *, k: int, method: str, reranker: Reranker | None = None,
-        prefilter: int = SIFTFLOW_PREFILTER,
+        prefilter: int = SIFTFLOW_PREFILTER, admit: Admission | None = None,
     ) -> Ranking:  # fmt: skip
         """The k analysed scans nearest to ``scan_id`` by ``method`` (nearest first)."""
         row = self.features(scan_id)
@@ -142,23 +192,33 @@ class SimilarityService:
             dict(row.descriptors), row.best_view_sha256, row.flat_boundary_fraction
         )
         return self.rank(
-            query, k=k, method=method, reranker=reranker, prefilter=prefilter, exclude=scan_id
-        )
+            query, k=k, method=method, reranker=reranker, prefilter=prefilter, exclude=scan_id,
+            query_id=f"scan:{scan_id}:{row.job_id}", admit=admit,
+        )  # fmt: skip
 
     def rank(
         self, query: QueryFeatures, *, k: int, method: str, reranker: Reranker | None = None,
         prefilter: int = SIFTFLOW_PREFILTER, exclude: str | None = None,
+        query_id: str | None = None, admit: Admission | None = None,
     ) -> Ranking:  # fmt: skip
         """The k analysed scans nearest to a query's features by ``method``.
 
         A method that re-ranks (``siftflow``) ranks by its distance only as a prefilter (L2
         between 16 x 16 best-view vectors, numpy brute force) and keeps the ``prefilter``
-        nearest (at least k), which ``reranker`` aligns."""
+        nearest (at least k), which ``reranker`` aligns; ``admit`` is entered around that
+        work (it may refuse it). With a ``query_id`` (what the features belong to: a scan's
+        analysis, a search) the ranking is cached until the collection changes."""
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}")
         ranking = METHODS[method]
+        stamp = self.features_of.stamp()
+        considered = max(prefilter, k) if ranking.reranks else None
+        key = (_database(self.features_of), query_id, exclude, method, considered, stamp)
+        cached = RANKINGS.get(key) if query_id is not None and self.cache_entries else None
+        if cached is not None:
+            return self._matches(*cached, k=k, cached=True)
         vector = np.asarray(query.descriptors[ranking.descriptor], dtype=np.float64)
-        scan_ids, collection, views = COLLECTIONS.matrix(self.features_of, method)
+        scan_ids, collection, views = COLLECTIONS.matrix(self.features_of, method, stamp)
         if exclude is not None and exclude in scan_ids:
             keep_rows = np.array([sid != exclude for sid in scan_ids])
             collection = collection[keep_rows]
@@ -171,18 +231,32 @@ class SimilarityService:
             if reranker is None:
                 raise ValueError(f"{method} needs a reranker")
             coarse = ranking.distance(vector, collection)
-            keep = np.argsort(coarse, kind="stable")[: max(prefilter, k)]
-            reranked = reranker(query.best_view_sha256, [views[i] for i in keep])
+            keep = np.argsort(coarse, kind="stable")[:considered]
+            with admit() if admit is not None else nullcontext():
+                reranked = reranker(query.best_view_sha256, [views[i] for i in keep])
             distances = np.full(len(scan_ids), np.inf)
             distances[keep] = reranked.distances
         else:
             distances = ranking.distance(vector, collection)
-        order = np.argsort(distances, kind="stable")[:k]
-        objects = self.features_of.objects_of([scan_ids[i] for i in order])
+        # the rest were never aligned; and no request asks for more than MAX_K, so an entry
+        # stays small however large the collection
+        order = np.argsort(distances, kind="stable")[: considered or MAX_K]
+        entry = ([scan_ids[i] for i in order], distances[order], reranked)
+        if query_id is not None and self.cache_entries:
+            RANKINGS.put(key, entry, self.cache_entries)
+        return self._matches(*entry, k=k, cached=False)
+
+    def _matches(
+        self, ordered: list[str], distances: np.ndarray, reranked: Reranked | None, *, k: int,
+        cached: bool,
+    ) -> Ranking:  # fmt: skip
+        ids = ordered[:k]
+        objects = self.features_of.objects_of(ids)
         matches = [
-            Match(scan_ids[i], float(distances[i]), objects.get(scan_ids[i], [])) for i in order
+            Match(sid, float(d), objects.get(sid, []))
+            for sid, d in zip(ids, distances, strict=False)
         ]
-        return Ranking(matches, reranked)
+        return Ranking(matches, reranked, cached)
 
     @staticmethod
     def _distances(query: ScanFeatures, rows: Sequence[ScanFeatures], method: str) -> np.ndarray:

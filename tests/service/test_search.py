@@ -41,13 +41,16 @@ def _client_with(settings: Settings, **changes: object) -> Iterator[TestClient]:
 
 @pytest.fixture
 def fanout_client(settings: Settings, client: TestClient) -> Iterator[TestClient]:
-    yield from _client_with(settings, siftflow_fanout=True, siftflow_fanout_chunk=1)
+    # no ranking cache: these clients are compared with each other on the same queries
+    yield from _client_with(
+        settings, siftflow_fanout=True, siftflow_fanout_chunk=1, similarity_cache_entries=0
+    )
 
 
 @pytest.fixture
 def api_client(settings: Settings, client: TestClient) -> Iterator[TestClient]:
     """Aligns in the API process, whatever the backend's default."""
-    yield from _client_with(settings, siftflow_fanout=False)
+    yield from _client_with(settings, siftflow_fanout=False, similarity_cache_entries=0)
 
 
 def _search(client: TestClient, auth: Auth, path: Path, role: str = "researcher", **fields: str):  # type: ignore[no-untyped-def]
@@ -90,11 +93,16 @@ def test_search_by_mesh_ranks_the_collection_and_keeps_nothing(
     assert len(by_d2["items"]) == 2 and by_d2["rerank"] is None
     assert {i["scan_id"] for i in by_d2["items"]} <= set(scans.values())
     # SIFT flow, fanned out: one task per candidate (chunk 1), answered by the worker
-    aligned = fanout_client.get(f"/searches/{search['id']}", params={"method": "siftflow"}).json()
+    key = auth("researcher")  # re-ranking needs a key
+    aligned = fanout_client.get(
+        f"/searches/{search['id']}", params={"method": "siftflow"}, headers=key
+    ).json()
     assert aligned["rerank"]["where"] == "workers" and aligned["rerank"]["tasks"] == 3
     assert [i["rank"] for i in aligned["items"]] == [1, 2, 3]
     # the workers computed what the API would have: same distances, same order
-    local = api_client.get(f"/searches/{search['id']}", params={"method": "siftflow"}).json()
+    local = api_client.get(
+        f"/searches/{search['id']}", params={"method": "siftflow"}, headers=key
+    ).json()
     assert local["rerank"]["where"] == "api" and local["rerank"]["tasks"] == 0
     assert [i["scan_id"] for i in local["items"]] == [i["scan_id"] for i in aligned["items"]]
     np.testing.assert_allclose(
@@ -114,13 +122,16 @@ def test_similar_scans_fanned_out_match_the_api_and_survive_a_silent_queue(
     settings: Settings, meshes: dict[str, Path],
 ) -> None:  # type: ignore[no-untyped-def]  # fmt: skip
     scans = {name: _analysed_scan(client, auth, meshes[name]) for name in ("egg", "bead", "fret")}
+    key = auth("researcher")  # re-ranking needs a key
     fanned = fanout_client.get(
-        f"/scans/{scans['egg']}/similar", params={"method": "siftflow"}
+        f"/scans/{scans['egg']}/similar", params={"method": "siftflow"}, headers=key
     ).json()
     assert (fanned["rerank"]["where"], fanned["rerank"]["tasks"]) == ("workers", 2)
     assert fanned["rerank"]["candidates"] == 2
     # the same alignments computed in the API, from the same stored best views
-    own = api_client.get(f"/scans/{scans['egg']}/similar", params={"method": "siftflow"}).json()
+    own = api_client.get(
+        f"/scans/{scans['egg']}/similar", params={"method": "siftflow"}, headers=key
+    ).json()
     assert own["rerank"]["where"] == "api"
     assert [i["scan_id"] for i in own["items"]] == [i["scan_id"] for i in fanned["items"]]
     np.testing.assert_allclose(

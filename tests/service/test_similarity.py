@@ -70,14 +70,28 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
         f"/scans/{scans['egg-a']}/similar", params={"method": "saliency-histogram"}
     )
     assert histogram.status_code == 200
-    aligned = client.get(f"/scans/{scans['egg-a']}/similar", params={"method": "siftflow"}).json()
+    # re-ranking costs seconds of CPU: a key is needed to start it, not to read it once done
+    by_flow = {"method": "siftflow"}
+    anonymous = client.get(f"/scans/{scans['egg-a']}/similar", params=by_flow)
+    assert anonymous.status_code == 401
+    assert anonymous.headers["content-type"] == "application/problem+json"
+    assert "needs an API key" in anonymous.json()["detail"]
+    aligned = client.get(
+        f"/scans/{scans['egg-a']}/similar", params=by_flow, headers=auth("researcher")
+    ).json()
     assert aligned["method"] == "siftflow" and len(aligned["items"]) == 2
+    assert aligned["cached"] is False and aligned["rerank"]["candidates"] == 2
+    again = client.get(f"/scans/{scans['egg-a']}/similar", params=by_flow)
+    assert again.status_code == 200 and again.json()["cached"] is True
+    assert again.json()["items"] == aligned["items"]
     flow_distances = [item["distance"] for item in aligned["items"]]
     assert flow_distances == sorted(flow_distances) and all(d >= 0 for d in flow_distances)
     assert client.get(f"/scans/{scans['egg-a']}/similar", params={"method": "x"}).status_code == 422
 
     # an unlabelled scan of an undescribed object: its object gets the suggestions
     query_scan = _analysed_scan(client, auth, meshes["query"])
+    # the collection changed: the cached ranking is not served any more
+    assert client.get(f"/scans/{scans['egg-a']}/similar", params=by_flow).status_code == 401
     target = _object(client, auth, "ACC-query", query_scan)
     suggestions = client.get(f"/objects/{target}/suggestions").json()
     facets = {(s["facet"], s["term"]) for s in suggestions}
@@ -145,3 +159,40 @@ def test_similar_needs_an_analysed_scan(client: TestClient, auth: Auth, worker, 
     response = client.get(f"/scans/{scan_id}/similar")
     assert response.status_code == 409
     assert "not been analysed" in response.json()["detail"]
+
+
+def test_one_client_runs_a_bounded_number_of_re_rankings_at_once(
+    settings, auth: Auth, worker, meshes: dict[str, Path], client: TestClient
+) -> None:  # type: ignore[no-untyped-def]
+    from service.app import create_app
+    from service.similarity.admission import COSTLY_QUERIES
+
+    scans = [_analysed_scan(client, auth, meshes[name]) for name in ("egg-a", "fret")]
+    open_to_all = settings.model_copy(
+        update={"costly_similarity_anonymous": True, "similarity_cache_entries": 0}
+    )
+    with TestClient(create_app(open_to_all, sweep_jobs=False)) as anonymous:
+        path, params = f"/scans/{scans[0]}/similar", {"method": "siftflow"}
+        # this address already has its one re-ranking running
+        with COSTLY_QUERIES.admit("address:testclient", 1):
+            busy = anonymous.get(path, params=params)
+            assert busy.status_code == 429 and busy.headers["retry-after"] == "1"
+            assert "at most 1 at once" in busy.json()["detail"]
+            # a method that does not re-rank is not limited
+            assert anonymous.get(path, params={"method": "d2"}).status_code == 200
+        assert anonymous.get(path, params=params).status_code == 200
+        assert COSTLY_QUERIES.running("address:testclient") == 0  # released after the query
+
+
+def test_the_ranking_cache_forgets_the_least_recently_used_first() -> None:
+    import numpy as np
+
+    from service.similarity.service import RankingCache
+
+    cache = RankingCache()
+    for name in ("a", "b", "c"):
+        cache.put((name,), ([name], np.zeros(1), None), capacity=2)
+    assert cache.get(("a",)) is None  # evicted
+    assert cache.get(("b",)) is not None  # and now the most recently used
+    cache.put(("d",), (["d"], np.zeros(1), None), capacity=2)
+    assert cache.get(("c",)) is None and cache.get(("b",)) is not None
