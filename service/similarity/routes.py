@@ -45,7 +45,7 @@ from service.settings import Settings
 from service.similarity.admission import COSTLY_QUERIES
 from service.similarity.rerank import CeleryReranker, LocalReranker, Reranker
 from service.similarity.service import MAX_K, Admission, Match, QueryFeatures, Ranking
-from workers.geometry.retrieval_methods import METHODS
+from workers.geometry.retrieval_methods import DEFAULT_METHOD, METHODS
 
 router = APIRouter(tags=["similarity"])
 
@@ -183,7 +183,7 @@ def similar_scans(
     blobs: BlobsDep,
     key: OptionalKey,
     k: Annotated[int, Query(ge=1, le=MAX_K)] = 10,
-    method: Annotated[str, _method_query()] = "d2",
+    method: Annotated[str, _method_query()] = DEFAULT_METHOD,
 ) -> SimilarPage:
     """The k analysed scans most like this one, nearest first, with their best views, by
     one of the registered ranking methods (the `method` parameter). Rankings are cached until
@@ -298,7 +298,7 @@ def search_results(
     blobs: BlobsDep,
     key: OptionalKey,
     k: Annotated[int, Query(ge=1, le=MAX_K)] = 10,
-    method: Annotated[str, _method_query()] = "siftflow",
+    method: Annotated[str, _method_query()] = DEFAULT_METHOD,
 ) -> SimilarPage | JSONResponse:
     """The k analysed scans most like a search's query mesh, once it is analysed (202
     with the job's progress until then; a mesh that could not be analysed is a 422).

@@ -22,7 +22,7 @@ from service.similarity.models import ScanFeatures
 from service.similarity.repository import FeaturesRepository
 from service.similarity.rerank import Reranked, Reranker
 from workers.geometry.retrieval import labels_by_facet, mould_probability, vote_labels
-from workers.geometry.retrieval_methods import DESCRIPTORS, METHODS
+from workers.geometry.retrieval_methods import DEFAULT_METHOD, DESCRIPTORS, METHODS
 
 KIND_METHOD = "flat-boundary-fraction"
 #: The most neighbours one request may ask for (the routes' bound on ``k``).
@@ -203,8 +203,8 @@ class SimilarityService:
     ) -> Ranking:  # fmt: skip
         """The k analysed scans nearest to a query's features by ``method``.
 
-        A method that re-ranks (``siftflow``) ranks by its distance only as a prefilter (L2
-        between 16 x 16 best-view vectors, numpy brute force) and keeps the ``prefilter``
+        A method that re-ranks (``siftflow``) ranks by its distance only as a prefilter
+        (strip-sift, numpy brute force) and keeps the ``prefilter``
         nearest (at least k), which ``reranker`` aligns; ``admit`` is entered around that
         work (it may refuse it). With a ``query_id`` (what the features belong to: a scan's
         analysis, a search) the ranking is cached until the collection changes."""
@@ -268,7 +268,7 @@ class SimilarityService:
     # --- enrichment ----------------------------------------------------------------------
 
     def enrich(
-        self, scan_id: str, *, k: int = 5, threshold: float = 0.5, method: str = "d2"
+        self, scan_id: str, *, k: int = 5, threshold: float = 0.5, method: str = DEFAULT_METHOD
     ) -> list[str]:
         """Write the guesses about a scan (or its object) that pass ``threshold``; returns the
         ids of the suggestions made (their graphs are pushed once committed). Terms the record

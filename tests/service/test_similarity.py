@@ -61,7 +61,7 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
 
     # retrieval: ranked, nearest first, with links to the best views
     similar = client.get(f"/scans/{scans['egg-a']}/similar", params={"k": 5}).json()
-    assert similar["method"] == "d2"
+    assert similar["method"] == "appearance"  # the default
     assert {item["scan_id"] for item in similar["items"]} == {scans["egg-b"], scans["fret"]}
     distances = [item["distance"] for item in similar["items"]]
     assert distances == sorted(distances)
@@ -101,7 +101,7 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
         if s["facet"] == "kind":  # the scan had no record yet: its shape says moulding
             assert (s["term"], s["method"]) == ("moulding", "flat-boundary-fraction")
             continue
-        assert s["method"] == "d2-knn" and s["neighbours"]
+        assert s["method"] == "appearance-knn" and s["neighbours"]
         assert set(s["neighbours"]) <= set(scans.values())
     style = next(s for s in suggestions if s["facet"] == "style")
 

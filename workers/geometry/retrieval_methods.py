@@ -25,9 +25,15 @@ import numpy as np
 
 from workers.geometry.descriptors import d2_descriptor, saliency_histogram
 from workers.geometry.registry import Registry
-from workers.geometry.retrieval import emd_distances, l1_distances, l2_distances, view_vector
+from workers.geometry.retrieval import emd_distances, l1_distances, view_vector
+from workers.geometry.strip_descriptor import (
+    appearance_distances,
+    strip_sift,
+    strip_sift_distances,
+)
 
 __all__ = [
+    "DEFAULT_METHOD",
     "DESCRIPTORS",
     "METHODS",
     "AnalysedMesh",
@@ -237,7 +243,45 @@ register_descriptor(
     Descriptor(
         "view_vector",
         lambda mesh: view_vector(mesh.best_view),
-        "the best view shrunk to 16 x 16, unit length: SIFT flow's prefilter",
+        "the best view shrunk to 16 x 16, unit length (SIFT flow's prefilter until issue 17)",
+    )
+)
+register_descriptor(
+    Descriptor(
+        "strip_sift",
+        lambda mesh: strip_sift(mesh.best_view),
+        "dense SIFT of the normalised best view, pooled over four bands across the moulding",
+    )
+)
+register_descriptor(
+    Descriptor(
+        "appearance",
+        lambda mesh: np.concatenate(
+            [
+                strip_sift(mesh.best_view),
+                saliency_histogram(mesh.vertices, mesh.faces, mesh.saliency),
+            ]
+        ),
+        "strip_sift followed by saliency_histogram",
+    )
+)
+#: The method ``/similar`` and the enrichment use unless asked otherwise.
+DEFAULT_METHOD = "appearance"
+register_method(
+    RankingMethod(
+        "appearance",
+        "appearance",
+        appearance_distances,
+        "strip-sift and the saliency histogram together (the default)",
+    )
+)
+register_method(
+    RankingMethod(
+        "strip-sift",
+        "strip_sift",
+        strip_sift_distances,
+        "dense SIFT of the normalised best view pooled across the moulding, Euclidean, either "
+        "way up",
     )
 )
 register_method(RankingMethod("d2", "d2", l1_distances, "the D2 shape distribution, L1"))
@@ -252,10 +296,10 @@ register_method(
 register_method(
     RankingMethod(
         "siftflow",
-        "view_vector",
-        l2_distances,
-        "the best views aligned by SIFT flow (alignment energy per pixel) after a best-view "
-        "prefilter",
+        "appearance",
+        appearance_distances,
+        "the best views aligned by SIFT flow (alignment energy per pixel; seed 001's method) "
+        "after an appearance prefilter",
         reranks=True,
     )
 )
