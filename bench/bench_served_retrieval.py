@@ -35,6 +35,7 @@ if str(REPO_ROOT) not in sys.path:
 from bench.eval.dataset import load_dataset  # noqa: E402
 from bench.eval.methods import ANALYSIS_SETTINGS, item_analysis  # noqa: E402
 from bench.eval.metrics import retrieval_scores  # noqa: E402
+from service.settings import Settings  # noqa: E402
 from tests.support.real_data import DEMOSTHENES, LAURANA, LION  # noqa: E402
 from workers.geometry.analysis import analyse_mesh  # noqa: E402
 from workers.geometry.mesh_io import format_from_filename, load_mesh  # noqa: E402
@@ -42,6 +43,7 @@ from workers.geometry.retrieval import siftflow_rerank, vote_labels  # noqa: E40
 from workers.geometry.retrieval_methods import METHODS  # noqa: E402
 
 K_VOTE = 5
+THRESHOLD = Settings.model_fields["enrichment_threshold"].default  # the service's
 BINS = np.linspace(0.0, 1.0, 11)
 
 
@@ -64,14 +66,21 @@ def served_distances(
     return out
 
 
-def suggestions(distances: np.ndarray, labels: list[str]) -> list[tuple[str, float, bool]]:
-    """(suggested pattern, confidence, right?) per query, from its K_VOTE nearest."""
+def suggestions(
+    distances: np.ndarray, labels: list[str], novelty: float | None
+) -> list[tuple[str, float, bool]]:
+    """(suggested pattern, confidence, right?) per query, from its K_VOTE nearest; confidence
+    0 when the query is farther than the method's novelty distance from every other scan
+    (the service then suggests nothing)."""
     out = []
     for q in range(len(labels)):
         row = distances[q].copy()
         row[q] = np.inf
         votes = vote_labels([[label] for label in labels], row, k=K_VOTE)
-        out.append((votes[0].term, votes[0].confidence, votes[0].term == labels[q]))
+        novel = novelty is not None and float(row.min()) > novelty
+        out.append(
+            (votes[0].term, 0.0 if novel else votes[0].confidence, votes[0].term == labels[q])
+        )
     return out
 
 
@@ -122,7 +131,13 @@ def real_queries(
         else:
             distances = coarse
         vote = vote_labels([[label] for label in labels], distances, k=K_VOTE)[0]
-        out[path.stem] = {"pattern": vote.term, "confidence": vote.confidence}
+        novel = ranking.novelty_distance is not None and distances.min() > ranking.novelty_distance
+        out[path.stem] = {
+            "pattern": vote.term,
+            "confidence": vote.confidence,
+            "nearest_distance": float(distances.min()),
+            "suggested": bool(not novel and vote.confidence >= THRESHOLD),
+        }
     return out
 
 
@@ -137,8 +152,11 @@ def main() -> None:
     analyses = [item_analysis(item) for item in items]
     views = [a.best_view for a in analyses]
     record: dict = {"items": len(items), "prefilter": args.prefilter, "methods": {}}
-    print("| method | p@1 | p@4 | mAP | enrichment | ECE | real scans (pattern, confidence) | s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        f"| method | p@1 | p@4 | mAP | top vote right | ECE | suggested at {THRESHOLD} "
+        "| right among suggested | real scans (pattern, confidence, suggested?) | s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for method in args.methods:
         key = METHODS[method].descriptor
         vectors = np.array([a.descriptors[key] for a in analyses], dtype=np.float64)
@@ -146,7 +164,7 @@ def main() -> None:
         distances = served_distances(method, vectors, views, args.prefilter)
         seconds = time.perf_counter() - tick
         scores = retrieval_scores(distances, labels)
-        made = suggestions(distances, labels)
+        made = suggestions(distances, labels, METHODS[method].novelty_distance)
         table = reliability(made)
         real = real_queries(method, vectors, views, labels, args.prefilter)
         record["methods"][method] = {
@@ -155,15 +173,22 @@ def main() -> None:
             "enrichment": sum(r for _, _, r in made) / len(made),
             "reliability": table,
             "thresholds": [at_threshold(made, t) for t in (0.5, 0.6, 0.7, 0.8, 0.9)],
+            "at_service_threshold": at_threshold(made, THRESHOLD),
             "real_scans": real,
             "seconds": seconds,
         }
         o = scores["overall"]
-        shown = ", ".join(f"{v['pattern']} {v['confidence']:.2f}" for v in real.values())
+        shown = ", ".join(
+            f"{v['pattern']} {v['confidence']:.2f} {'yes' if v['suggested'] else 'no'}"
+            for v in real.values()
+        )
+        chosen = record["methods"][method]["at_service_threshold"]
+        right = chosen["right_among_suggested"]
         print(
             f"| {method} | {o['p@1']:.3f} | {o['p@4']:.3f} | {o['map']:.3f} "
-            f"| {record['methods'][method]['enrichment']:.3f} | {table['ece']:.3f} | {shown} "
-            f"| {seconds:.1f} |",
+            f"| {record['methods'][method]['enrichment']:.3f} | {table['ece']:.3f} "
+            f"| {chosen['suggested']:.3f} | {'-' if right is None else f'{right:.3f}'} "
+            f"| {shown} | {seconds:.1f} |",
             flush=True,
         )
     if args.json:

@@ -82,7 +82,11 @@ class Settings(BaseSettings):
         default=5, ge=1, le=100, description="Labelled neighbours that vote on a new scan"
     )
     enrichment_threshold: float = Field(
-        default=0.5, ge=0.0, le=1.0, description="Guesses below this confidence are not written"
+        # docs/retrieval.md: at 0.6, 74 % of the labelled set get a pattern, 97.5 % of them right
+        default=0.6,
+        ge=0.0,
+        le=1.0,
+        description="Guesses below this confidence are not written",
     )
     analysis_view_size: int = Field(default=256, ge=32, le=2048)
     analysis_whole_mesh_faces: int = Field(

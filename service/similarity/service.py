@@ -283,10 +283,19 @@ class SimilarityService:
             record = dict(obj.record) if obj is not None else {}
         guesses: list[AssignmentIn] = []
 
-        labelled = self.features_of.labelled_neighbours(scan_id, own_objects)
-        if labelled:
-            rows = [row for row, _ in labelled]
-            distances = self._distances(query, rows, method)
+        key = METHODS[method].descriptor
+        # scans analysed before the method's descriptor was registered cannot vote (or ask)
+        labelled = [
+            (row, rec)
+            for row, rec in self.features_of.labelled_neighbours(scan_id, own_objects)
+            if key in row.descriptors and key in query.descriptors
+        ]
+        rows = [row for row, _ in labelled]
+        distances = self._distances(query, rows, method) if rows else np.zeros(0)
+        novelty = METHODS[method].novelty_distance
+        # unlike anything labelled (a bust among mouldings): no neighbour can vouch for a term
+        familiar = len(rows) > 0 and (novelty is None or float(distances.min()) <= novelty)
+        if familiar:
             for facet in ("patterns", "motifs", "style"):
                 labels = [labels_by_facet(rec)[facet] for _, rec in labelled]
                 for vote in vote_labels(labels, distances, k=k):

@@ -196,3 +196,19 @@ def test_the_ranking_cache_forgets_the_least_recently_used_first() -> None:
     assert cache.get(("b",)) is not None  # and now the most recently used
     cache.put(("d",), (["d"], np.zeros(1), None), capacity=2)
     assert cache.get(("c",)) is None and cache.get(("b",)) is not None
+
+
+def test_a_scan_unlike_anything_labelled_gets_no_pattern_suggestion(
+    client: TestClient, auth: Auth, worker, meshes: dict[str, Path]
+) -> None:  # type: ignore[no-untyped-def]
+    from tests.support.real_data import DEMOSTHENES
+
+    labelled = {"patterns": ["egg-and-dart"], "motifs": ["egg"], "style": "regency"}
+    for name in ("egg-a", "egg-b"):
+        _object(client, auth, f"ACC-{name}", _analysed_scan(client, auth, meshes[name]), **labelled)
+    # a bust among egg-and-dart mouldings: its nearest labelled scans agree with each other,
+    # but none is near it (docs/retrieval.md: the novelty distance)
+    bust = _analysed_scan(client, auth, DEMOSTHENES)
+    target = _object(client, auth, "ACC-bust", bust)
+    facets = {s["facet"] for s in client.get(f"/objects/{target}/suggestions").json()}
+    assert not facets & {"patterns", "motifs", "style"}

@@ -27,6 +27,7 @@ from workers.geometry.descriptors import d2_descriptor, saliency_histogram
 from workers.geometry.registry import Registry
 from workers.geometry.retrieval import emd_distances, l1_distances, view_vector
 from workers.geometry.strip_descriptor import (
+    APPEARANCE_NOVELTY,
     appearance_distances,
     strip_sift,
     strip_sift_distances,
@@ -104,6 +105,9 @@ class RankingMethod:
     distance: Distances
     summary: str
     reranks: bool = False
+    #: A query farther than this from every labelled scan gets no pattern, motif or style
+    #: suggestion: nothing in the collection looks like it (``None``: no such bound).
+    novelty_distance: float | None = None
 
 
 DESCRIPTORS: Registry[Descriptor] = Registry("descriptor")
@@ -273,6 +277,7 @@ register_method(
         "appearance",
         appearance_distances,
         "strip-sift and the saliency histogram together (the default)",
+        novelty_distance=APPEARANCE_NOVELTY,
     )
 )
 register_method(

@@ -30,6 +30,7 @@ from workers.geometry.retrieval import emd_distances, normalised_view
 from workers.geometry.siftflow import dense_sift
 
 __all__ = [
+    "APPEARANCE_NOVELTY",
     "BANDS",
     "SALIENCY_WEIGHT",
     "STRIP_HEIGHT",
@@ -54,6 +55,10 @@ _BACKGROUND = 8
 #: labelled set (0.476 and 0.036). Weights 0.5, 1 and 2 of that ratio gave p@1 0.880, 0.861,
 #: 0.870 and p@4 0.725, 0.743, 0.752; 0.5 is kept for the suggestions (enrichment 0.880).
 SALIENCY_WEIGHT: float = 0.5 * 0.476 / 0.036
+#: An :func:`appearance_distances` beyond which a scan is unlike anything labelled: the 99th
+#: percentile of the distance from each labelled scan to its nearest other one (0.755; median
+#: 0.275, largest 0.912). The three real scans of busts and a lion lie at 0.78-0.81.
+APPEARANCE_NOVELTY: float = 0.75
 
 
 def strip_sift(best_view: np.ndarray) -> np.ndarray:
