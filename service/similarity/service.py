@@ -29,7 +29,7 @@ KIND_METHOD = "flat-boundary-fraction"
 MAX_K = 100
 #: Entered around a ranking's costly work (re-ranking); may refuse it by raising.
 Admission = Callable[[], AbstractContextManager[None]]
-#: Candidates the best-view prefilter keeps for SIFT-flow re-ranking: the setting's default.
+#: Candidates the prefilter keeps for SIFT-flow re-ranking: the setting's default.
 SIFTFLOW_PREFILTER: int = Settings.model_fields["similarity_prefilter"].default
 
 
@@ -203,14 +203,20 @@ class SimilarityService:
     ) -> Ranking:  # fmt: skip
         """The k analysed scans nearest to a query's features by ``method``.
 
-        A method that re-ranks (``siftflow``) ranks by its distance only as a prefilter
-        (strip-sift, numpy brute force) and keeps the ``prefilter``
-        nearest (at least k), which ``reranker`` aligns; ``admit`` is entered around that
+        A method that re-ranks (``siftflow``) ranks by its own distance only as a prefilter
+        (numpy brute force) and keeps the ``prefilter`` nearest (at least k), which
+        ``reranker`` aligns; ``admit`` is entered around that
         work (it may refuse it). With a ``query_id`` (what the features belong to: a scan's
         analysis, a search) the ranking is cached until the collection changes."""
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}")
         ranking = METHODS[method]
+        if ranking.descriptor not in query.descriptors:
+            raise Conflict(
+                f"the query was analysed before the method {method!r} existed, so it has no "
+                f"{ranking.descriptor!r} descriptor: analyse the scan again "
+                "(POST /scans/{id}/analyses), or rank by another method"
+            )
         stamp = self.features_of.stamp()
         considered = max(prefilter, k) if ranking.reranks else None
         key = (_database(self.features_of), query_id, exclude, method, considered, stamp)

@@ -93,6 +93,12 @@ def test_a_toy_method_is_analysed_stored_ranked_and_served(
         assert response.status_code == 200, response.text
         ranked = [item["scan_id"] for item in response.json()["items"]]
         assert ranked == [scan_ids["long-too"], scan_ids["short"]]
+        # a method registered after these analyses: a 409 that says what to do, not a 500
+        later = Descriptor("toy_later", TOY_DESCRIPTOR.compute, "registered after the analyses")
+        with registered(later, RankingMethod("toy-later", "toy_later", l1_distances, "later")):
+            stale = client.get(f"/scans/{scan_ids['long']}/similar", params={"method": "toy-later"})
+            assert stale.status_code == 409, stale.text
+            assert "analyse the scan again" in stale.json()["detail"]
     # gone with its registration; the stored vectors stay harmless in the map
     assert (
         client.get(
