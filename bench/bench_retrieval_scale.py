@@ -87,6 +87,7 @@ from service.similarity.rerank import (  # noqa: E402
 from service.similarity.service import QueryFeatures, SimilarityService  # noqa: E402
 from workers.geometry.pictures import png_bytes  # noqa: E402
 from workers.geometry.retrieval import view_vector  # noqa: E402
+from workers.geometry.strip_descriptor import strip_sift  # noqa: E402
 
 REAL_VIEWS_DIR = REPO_ROOT / "bench" / "eval" / "data" / "analysis"
 DEFAULT_OUT = REPO_ROOT / "docs" / "bench" / "retrieval_scale.json"
@@ -207,6 +208,7 @@ class Features:
     saliency_histogram: np.ndarray  # (n, 32)
     flat_boundary_fraction: np.ndarray  # (n,)
     view_vector: np.ndarray  # (n, 256)
+    appearance: np.ndarray  # (n, 288): strip_sift of the view, then the saliency histogram
     best_view_sha256: np.ndarray  # (n,) str
 
     def save(self, path: Path) -> None:
@@ -231,6 +233,7 @@ class Features:
             "d2": self.d2[i].tolist(),
             "saliency_histogram": self.saliency_histogram[i].tolist(),
             "view_vector": self.view_vector[i].tolist(),
+            "appearance": self.appearance[i].tolist(),
         }
 
 
@@ -264,6 +267,8 @@ def make_features(
         fraction = source.flat_boundary_fraction + 0.005 * rng.standard_normal()
         rows["flat_boundary_fraction"].append(float(np.clip(fraction, 0, 1)))
         rows["view_vector"].append(view_vector(view))
+        histogram = rows["saliency_histogram"][-1]
+        rows["appearance"].append(np.concatenate([strip_sift(view), histogram]))  # type: ignore[list-item]
         rows["best_view_sha256"].append(sha)
     with ThreadPoolExecutor(8) as pool:
         stored = list(pool.map(blobs.put_bytes, pngs))
@@ -610,7 +615,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 variants[name] = {"summary": summary(records), "cold_s": cold, "queries": records}
                 print(f"  {name}: median {variants[name]['summary']['total_s']['median']:.3f} s")
 
-            for method in ("d2", "saliency-histogram"):
+            for method in ("appearance", "strip-sift", "d2", "saliency-histogram"):
                 measure(method, method, None)
             anatomy = prefilter_anatomy(sessions, queries, args.prefilter)
             measure("siftflow/local", "siftflow", LocalReranker(blobs))

@@ -14,6 +14,8 @@ per-class p@4; and the three real scans of ``tests/data/real`` (a bust, a head, 
 pattern applies) as queries, with the confidence of the pattern they would be offered.
 
     python bench/bench_served_retrieval.py --json docs/bench/served_retrieval.json [--prefilter 32]
+    python -m bench.eval build --data /tmp/untuned --seed 7     # a set nothing was tuned on
+    python bench/bench_served_retrieval.py --data /tmp/untuned --methods appearance strip-sift
 """
 
 from __future__ import annotations
@@ -146,12 +148,22 @@ def main() -> None:
     parser.add_argument("--prefilter", type=int, default=32)
     parser.add_argument("--methods", nargs="*", default=list(METHODS))
     parser.add_argument("--json", type=Path)
+    parser.add_argument(
+        "--data",
+        type=Path,
+        help="another labelled set (python -m bench.eval build --data D --seed S)",
+    )
     args = parser.parse_args()
-    items = list(load_dataset().items)
+    items = list((load_dataset(args.data) if args.data else load_dataset()).items)
     labels = [item.pattern for item in items]
     analyses = [item_analysis(item) for item in items]
     views = [a.best_view for a in analyses]
-    record: dict = {"items": len(items), "prefilter": args.prefilter, "methods": {}}
+    record: dict = {
+        "data": str(args.data or "bench/eval/data"),
+        "items": len(items),
+        "prefilter": args.prefilter,
+        "methods": {},
+    }
     print(
         f"| method | p@1 | p@4 | mAP | top vote right | ECE | suggested at {THRESHOLD} "
         "| right among suggested | real scans (pattern, confidence, suggested?) | s |"
