@@ -30,7 +30,7 @@ class CostlyQueries:
                     f"this client already has {self._running[client]} re-ranking "
                     f"quer{'y' if self._running[client] == 1 else 'ies'} running (at most "
                     f"{limit} at once); retry when it has finished, or use a method that does "
-                    "not re-rank (d2, saliency-histogram)",
+                    "not re-rank (the default, appearance, needs no slot)",
                     limit=limit,
                 )
             self._running[client] += 1

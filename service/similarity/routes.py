@@ -133,11 +133,11 @@ def _admission(request: Request, settings: Settings, key: ApiKey | None, method:
 
     def admit() -> Any:
         if key is None and not settings.costly_similarity_anonymous:
+            free = ", ".join(name for name, m in METHODS.items() if not m.reranks)
             raise Unauthorized(
                 f"method={method} aligns up to {settings.similarity_prefilter} best views "
                 "with SIFT flow for this query (seconds of CPU), so it needs an API key of any "
-                "role; rankings already computed are served to anyone, and d2 and "
-                "saliency-histogram need no key"
+                f"role; rankings already computed are served to anyone, and {free} need no key"
             )
         client = f"key:{key.id}" if key is not None else f"address:{_address(request)}"
         return COSTLY_QUERIES.admit(client, settings.costly_similarity_per_key)
