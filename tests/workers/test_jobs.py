@@ -160,6 +160,9 @@ def test_a_job_past_the_memory_limit_fails_with_a_reason_and_the_worker_goes_on(
             ids[name] = jobs.create(ALLOCATE.name, params={"gib": gib}).id
         session.commit()
     wait_for(lambda: _job(client, ids["small"])["status"] == "succeeded", what="small one")
+    # the embedded broker does not promise the order the two were queued in
+    finished = ("failed", "succeeded")
+    wait_for(lambda: _job(client, ids["too big"])["status"] in finished, what="the big one")
     failed = _job(client, ids["too big"])
     assert failed["status"] == "failed", failed
     assert failed["error"]["title"] == "Not enough memory"
