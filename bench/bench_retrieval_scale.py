@@ -234,7 +234,6 @@ class Features:
             "saliency_histogram": self.saliency_histogram[i].tolist(),
             "view_vector": self.view_vector[i].tolist(),
             "appearance": self.appearance[i].tolist(),
-            "strip_sift": self.appearance[i][:-32].tolist(),  # appearance = strip_sift + histogram
         }
 
 

@@ -113,28 +113,37 @@ def at_threshold(made: list[tuple[str, float, bool]], threshold: float) -> dict:
     }
 
 
-def real_queries(
-    method: str, vectors: np.ndarray, views: list[np.ndarray], labels: list[str], prefilter: int
-) -> dict:
-    """The pattern each real non-ornament scan would be offered, and its confidence."""
-    ranking = METHODS[method]
+def analysed_real_scans() -> dict[str, tuple[dict, np.ndarray]]:
+    """Descriptors and best view of each real non-ornament scan, analysed as the set is."""
     out = {}
     for path in (LAURANA, LION, DEMOSTHENES):
         loaded = load_mesh(path, format_from_filename(path.name))
         analysis = analyse_mesh(loaded.vertices, loaded.faces, **ANALYSIS_SETTINGS)
-        query = np.asarray(analysis.summary["descriptors"][ranking.descriptor])
+        with Image.open(io.BytesIO(analysis.files["best-view.png"][0])) as image:
+            best = np.asarray(image.convert("L"), dtype=np.uint8)
+        out[path.stem] = (analysis.summary["descriptors"], best)
+    return out
+
+
+def real_queries(
+    method: str, vectors: np.ndarray, views: list[np.ndarray], labels: list[str], prefilter: int,
+    real: dict[str, tuple[dict, np.ndarray]],
+) -> dict:  # fmt: skip
+    """The pattern each real non-ornament scan would be offered, and its confidence."""
+    ranking = METHODS[method]
+    out = {}
+    for name, (descriptors, best) in real.items():
+        query = np.asarray(descriptors[ranking.descriptor])
         coarse = ranking.distance(query, vectors)
         if ranking.reranks:
             keep = np.argsort(coarse, kind="stable")[:prefilter]
             distances = np.full(len(vectors), np.inf)
-            with Image.open(io.BytesIO(analysis.files["best-view.png"][0])) as image:
-                best = np.asarray(image.convert("L"), dtype=np.uint8)
             distances[keep] = siftflow_rerank(best, [views[j] for j in keep])
         else:
             distances = coarse
         vote = vote_labels([[label] for label in labels], distances, k=K_VOTE)[0]
         novel = ranking.novelty_distance is not None and distances.min() > ranking.novelty_distance
-        out[path.stem] = {
+        out[name] = {
             "pattern": vote.term,
             "confidence": vote.confidence,
             "nearest_distance": float(distances.min()),
@@ -158,6 +167,7 @@ def main() -> None:
     labels = [item.pattern for item in items]
     analyses = [item_analysis(item) for item in items]
     views = [a.best_view for a in analyses]
+    real_scans = analysed_real_scans()
     record: dict = {
         "data": str(args.data or "bench/eval/data"),
         "items": len(items),
@@ -178,7 +188,7 @@ def main() -> None:
         scores = retrieval_scores(distances, labels)
         made = suggestions(distances, labels, METHODS[method].novelty_distance)
         table = reliability(made)
-        real = real_queries(method, vectors, views, labels, args.prefilter)
+        real = real_queries(method, vectors, views, labels, args.prefilter, real_scans)
         record["methods"][method] = {
             "overall": scores["overall"],
             "per_class": scores["per_class"],

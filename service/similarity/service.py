@@ -102,10 +102,6 @@ class RankingCache:
             while len(self._entries) > capacity:
                 self._entries.popitem(last=False)
 
-    def clear(self) -> None:
-        with self._lock:
-            self._entries.clear()
-
 
 RANKINGS = RankingCache()
 

@@ -29,8 +29,8 @@ from workers.geometry.retrieval import emd_distances, l1_distances, view_vector
 from workers.geometry.strip_descriptor import (
     APPEARANCE_NOVELTY,
     appearance_distances,
+    appearance_strip_distances,
     strip_sift,
-    strip_sift_distances,
 )
 
 __all__ = [
@@ -252,13 +252,6 @@ register_descriptor(
 )
 register_descriptor(
     Descriptor(
-        "strip_sift",
-        lambda mesh: strip_sift(mesh.best_view),
-        "dense SIFT of the normalised best view, pooled over four bands across the moulding",
-    )
-)
-register_descriptor(
-    Descriptor(
         "appearance",
         lambda mesh: np.concatenate(
             [
@@ -266,7 +259,8 @@ register_descriptor(
                 saliency_histogram(mesh.vertices, mesh.faces, mesh.saliency),
             ]
         ),
-        "strip_sift followed by saliency_histogram",
+        "dense SIFT of the normalised best view pooled over four bands across the moulding "
+        "(strip-sift), followed by the saliency histogram",
     )
 )
 #: The method ``/similar`` and the enrichment use unless asked otherwise.
@@ -283,8 +277,8 @@ register_method(
 register_method(
     RankingMethod(
         "strip-sift",
-        "strip_sift",
-        strip_sift_distances,
+        "appearance",
+        appearance_strip_distances,
         "dense SIFT of the normalised best view pooled across the moulding, Euclidean, either "
         "way up",
     )

@@ -35,6 +35,7 @@ __all__ = [
     "SALIENCY_WEIGHT",
     "STRIP_HEIGHT",
     "appearance_distances",
+    "appearance_strip_distances",
     "strip_sift",
     "strip_sift_distances",
     "turned",
@@ -162,9 +163,31 @@ def appearance_distances(query: np.ndarray, collection: np.ndarray) -> np.ndarra
     -------
     (n,) float64
     """
-    q = np.asarray(query, dtype=np.float64)
-    c = np.asarray(collection, dtype=np.float64).reshape(-1, q.shape[-1])
+    q, c = _appearance_rows(query, collection)
     split = BANDS * _PER_BAND
     return strip_sift_distances(q[:split], c[:, :split]) + SALIENCY_WEIGHT * emd_distances(
         q[split:], c[:, split:]
     )
+
+
+def appearance_strip_distances(query: np.ndarray, collection: np.ndarray) -> np.ndarray:
+    """:func:`strip_sift_distances` of the strip-sift part of appearance vectors alone (so
+    strip-sift is ranked without storing its vector twice).
+
+    Parameters
+    ----------
+    query : (BANDS x 64 + bins,) float
+    collection : (n, BANDS x 64 + bins) float
+
+    Returns
+    -------
+    (n,) float64
+    """
+    q, c = _appearance_rows(query, collection)
+    split = BANDS * _PER_BAND
+    return strip_sift_distances(q[:split], c[:, :split])
+
+
+def _appearance_rows(query: np.ndarray, collection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.asarray(query, dtype=np.float64)
+    return q, np.asarray(collection, dtype=np.float64).reshape(-1, q.shape[-1])
