@@ -203,6 +203,7 @@ def test_bad_values() -> None:
         {"window": -2},
         {"iterations": 0},
         {"data_truncation": 0.0},
+        {"window_growth": -1},
     ],
 )
 def test_bad_params(kw: dict[str, float]) -> None:
@@ -219,6 +220,8 @@ def test_bad_types_and_score() -> None:
         dense_sift(im, cell_size=0)
     with pytest.raises(TypeError):
         sift_flow(im, im, levels=2.0)  # type: ignore[arg-type]
+    with pytest.raises(TypeError):
+        sift_flow(im, im, multigrid="yes")  # type: ignore[arg-type]
     with pytest.raises(ValueError):
         siftflow_distance(im, im, score="nope")
 
@@ -227,3 +230,36 @@ def test_small_images_reduce_levels() -> None:
     im1, im2 = shifted_pair(12, 1, 0, seed=4)
     r = sift_flow(im1, im2, levels=4)
     assert r.u.shape == (12, 12)
+
+
+# --------------------------------------------------------------------------- multigrid
+
+
+def test_coarser_grid_sums_blocks_and_averages_offsets() -> None:
+    from workers.geometry.siftflow.flow import _coarser_grid
+
+    rng = np.random.default_rng(3)
+    dat = rng.integers(0, 50, (5, 3, 3, 3)).astype(np.float32)
+    off = rng.integers(-4, 5, (2, 5, 3)).astype(np.int32)
+    dat_c, off_c = _coarser_grid(dat, off)
+    assert dat_c.shape == (3, 2, 3, 3) and off_c.shape == (2, 3, 2)
+    for yc in range(3):
+        for xc in range(2):
+            block = (slice(2 * yc, 2 * yc + 2), slice(2 * xc, 2 * xc + 2))
+            assert np.array_equal(dat_c[yc, xc], dat[block].sum(axis=(0, 1)))
+            for p in range(2):
+                # C integer division: the mean truncated towards zero
+                assert off_c[p, yc, xc] == int(np.trunc(off[p][block].mean()))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_multigrid_lowers_the_energy_of_a_hard_match(seed: int) -> None:
+    # two unrelated textures: no true flow, so the labelling is a real optimisation problem
+    a, b = texture(64, 96, seed), texture(64, 96, seed + 100)
+    plain = sift_flow(a, b, multigrid=False, window_growth=0)
+    fine = sift_flow(a, b)
+    assert fine.energy < plain.energy
+    s1, s2 = dense_sift(a), dense_sift(b)
+    assert flow_energy(s1, s2, fine.u, fine.v, outside_cost=fine.outside_cost) == pytest.approx(
+        fine.energy, rel=1e-6
+    )

@@ -35,9 +35,13 @@ result report the energy divided by 255 (the unit-SIFT scale).
 messages computed with the two-pass L1 distance transform then truncated (``O(L)`` per
 message, L labels), coarse to fine: a SIFT pyramid (binomial ``[1 3 3 1]/8`` smoothing and
 stride-2 decimation of the unit-scale descriptors, requantised), a ``±top_window`` search at
-the top level centred on zero, ``±window`` below centred on the coarser flow upsampled
-bilinearly, doubled and rounded. At level ``l`` (0 = finest) ``eta`` is multiplied by
-``2**l`` (a coarse pixel is ``2**l`` fine ones; the reference passes ``gamma*2^(i-1)``).
+the top level centred on zero, ``±(window + window_growth·l)`` at level ``l`` below centred on
+the coarser flow upsampled bilinearly, doubled and rounded (the reference's ±4, ±3, ±2). With
+``multigrid`` each level's messages start from BP on 2 x 2 blocks of its own labels (data
+terms summed, offsets averaged, eta halved; 2 grids under the top level, ``levels - 1 - l``
+under level ``l``), as the reference's ``nHierarchy`` does. At level ``l`` (0 = finest)
+``eta`` is multiplied by ``2**l`` (a coarse pixel is ``2**l`` fine ones; the reference passes
+``gamma*2^(i-1)``).
 The schedule of an iteration is: dual-layer update, horizontal sweep left→right then
 right→left (rows in parallel), dual-layer update, vertical sweeps down then up (columns in
 parallel). After each iteration the labels minimising the beliefs are scored with the exact

@@ -8,6 +8,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+INF32 = np.float32(np.inf)  # float32 constants keep the kernels in single precision
+
 # ----------------------------------------------------------------------------- BP kernels
 
 
@@ -62,8 +64,8 @@ def _send(
     f: NDArray[np.float32],
     out: NDArray[np.float32],
     shift: int,
-    s: float,
-    trunc: float,
+    s: np.float32,
+    trunc: np.float32,
 ) -> None:
     """Truncated-L1 min-convolution: out[j] = min_i hbuf[i] + min(s |i - (j + shift)|, trunc),
     then normalised to min 0 (labels of the receiver, j, index flow ``o_dst + j - W``)."""
@@ -80,13 +82,13 @@ def _send(
         if f[i + 1] + s < f[i]:
             f[i] = f[i + 1] + s
     cap = mn + trunc
-    omin = np.inf
+    omin = INF32
     for j in range(nl):
         i = j + shift
         if i < 0:
-            val = f[0] - s * i
+            val = f[0] - s * np.float32(i)
         elif i >= nl:
-            val = f[nl - 1] + s * (i - nl + 1)
+            val = f[nl - 1] + s * np.float32(i - nl + 1)
         else:
             val = f[i]
         if val > cap:
@@ -104,8 +106,8 @@ def _hsweeps(
     dual: NDArray[np.float32],
     rng: NDArray[np.float32],
     off: NDArray[np.int32],
-    s: float,
-    trunc: float,
+    s: np.float32,
+    trunc: np.float32,
 ) -> None:
     # msg[p, k, y, x, :]: into (y, x) of layer p from its neighbour k (0 left, 1 right,
     # 2 up, 3 down). Left-to-right then right-to-left, each row independently.
@@ -142,8 +144,8 @@ def _vsweeps(
     dual: NDArray[np.float32],
     rng: NDArray[np.float32],
     off: NDArray[np.int32],
-    s: float,
-    trunc: float,
+    s: np.float32,
+    trunc: np.float32,
 ) -> None:
     _, _, h, w, nl = msg.shape
     for x in prange(w):
@@ -191,9 +193,9 @@ def _dual_update(
                     hu[i] += msg[0, k, y, x, i]
                     hv[i] += msg[1, k, y, x, i]
             # u -> v: m(v) = min_u D(v, u) + hu(u)
-            mv = np.inf
+            mv = INF32
             for iv in range(nl):
-                best = np.inf
+                best = INF32
                 for iu in range(nl):
                     val = dat[y, x, iv, iu] + hu[iu]
                     if val < best:
@@ -203,9 +205,9 @@ def _dual_update(
                     mv = best
             for iv in range(nl):
                 dual[1, y, x, iv] -= mv
-            mu = np.inf
+            mu = INF32
             for iu in range(nl):
-                best = np.inf
+                best = INF32
                 for iv in range(nl):
                     val = dat[y, x, iv, iu] + hv[iv]
                     if val < best:
@@ -228,7 +230,7 @@ def _decide(
     for y in prange(h):
         for p in range(2):
             for x in range(w):
-                best = np.inf
+                best = INF32
                 arg = 0
                 for i in range(nl):
                     b = rng[p, y, x, i] + dual[p, y, x, i]

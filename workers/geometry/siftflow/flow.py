@@ -69,7 +69,11 @@ def _check_params(
     iterations: int,
     top_iterations: int,
     data_truncation: float | None,
+    window_growth: int = 0,
+    multigrid: bool = False,
 ) -> None:
+    if not isinstance(multigrid, bool | np.bool_):
+        raise TypeError("multigrid must be a bool")
     for name, val in (("alpha", alpha), ("d", d), ("eta", eta)):
         if not np.isfinite(val) or val < 0:
             raise ValueError(f"{name} must be finite and >= 0, got {val!r}")
@@ -81,6 +85,7 @@ def _check_params(
         ("window", window, 0),
         ("iterations", iterations, 1),
         ("top_iterations", top_iterations, 1),
+        ("window_growth", window_growth, 0),
     ):
         if isinstance(ival, bool) or not isinstance(ival, int | np.integer):
             raise TypeError(f"{name} must be an integer")
@@ -123,6 +128,83 @@ def _range_term(off: NDArray[np.int32], win: int, gamma: float) -> NDArray[np.fl
     return (gamma * np.abs(off[..., None] + lab)).astype(np.float32)
 
 
+TOP_HIERARCHY = 2  # coarser grids under the top level (SIFTflowc2f.m passes 2)
+COARSE_ITERATIONS = 5  # per coarser grid of the within-level multigrid (the reference: 20 BP_S)
+
+
+def _coarser_grid(
+    dat: NDArray[np.float32], off: NDArray[np.int32]
+) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
+    """The label grid of one level on 2 x 2 blocks (the reference's ``generateCoarserLevel``):
+    the blocks' data terms summed label by label, their offsets averaged (truncated)."""
+    h, w = dat.shape[:2]
+    hc, wc = -(-h // 2), -(-w // 2)
+    dat_c = np.zeros((hc, wc) + dat.shape[2:], dtype=np.float32)
+    off_sum = np.zeros((2, hc, wc), dtype=np.int64)
+    count = np.zeros((hc, wc), dtype=np.int64)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            part = dat[dy::2, dx::2]
+            ph, pw = part.shape[:2]
+            dat_c[:ph, :pw] += part
+            off_sum[:, :ph, :pw] += off[:, dy::2, dx::2]
+            count[:ph, :pw] += 1
+    off_c = np.trunc(off_sum / count).astype(np.int32)
+    return dat_c, off_c
+
+
+def _solve_grid(
+    dat: NDArray[np.float32],
+    off: NDArray[np.int32],
+    win: int,
+    s: float,
+    trunc: float,
+    gamma: float,
+    iterations: int,
+    hierarchy: int,
+    track: bool = True,
+) -> tuple[NDArray[np.int32], float, float, NDArray[np.float32], NDArray[np.float32]]:
+    """Dual-layer BP on one grid; returns the best labelling seen, its energy and data energy
+    (when ``track``) and the messages. With ``hierarchy`` > 0 the messages start from those
+    of the same problem on 2 x 2 blocks (recursively), as the reference's ``MessagePassing``
+    does: long-range agreement then needs a few coarse sweeps instead of many fine ones."""
+    h, w = dat.shape[:2]
+    nl = 2 * win + 1
+    rng = _range_term(off, win, gamma)
+    s32, trunc32 = np.float32(s), np.float32(trunc)
+    if hierarchy > 0 and min(h, w) >= 2:
+        dat_c, off_c = _coarser_grid(dat, off)
+        # the reference halves gamma on the coarser grid (BPFlow::generateCoarserLevel)
+        _, _, _, msg_c, dual_c = _solve_grid(
+            dat_c, off_c, win, s, trunc, gamma / 2, COARSE_ITERATIONS, hierarchy - 1, False
+        )
+        msg = np.ascontiguousarray(msg_c.repeat(2, axis=2).repeat(2, axis=3)[:, :, :h, :w])
+        dual = np.ascontiguousarray(dual_c.repeat(2, axis=1).repeat(2, axis=2)[:, :h, :w])
+    else:
+        msg = np.zeros((2, 4, h, w, nl), dtype=np.float32)
+        dual = np.zeros((2, h, w, nl), dtype=np.float32)
+    labels = np.full((2, h, w), win, dtype=np.int32)
+    best = labels.copy()
+    best_e = best_d = np.inf
+    if track:
+        best_e, best_d = _labelling_energy(dat, rng, off, labels, s, trunc)
+    for _ in range(iterations):
+        # the dual (data) update first: sweeping before any data has reached the layers
+        # would spread nothing but the range term, a strong pull to zero flow
+        _dual_update(msg, dual, rng, dat)
+        _hsweeps(msg, dual, rng, off, s32, trunc32)
+        _dual_update(msg, dual, rng, dat)
+        _vsweeps(msg, dual, rng, off, s32, trunc32)
+        if not track:
+            continue
+        _decide(msg, dual, rng, labels)
+        e, ed = _labelling_energy(dat, rng, off, labels, s, trunc)
+        if e < best_e:
+            best_e, best_d = e, ed
+            best[:] = labels
+    return best, best_e, best_d, msg, dual
+
+
 def _bp_level(
     s1: NDArray[np.uint8],
     s2: NDArray[np.uint8],
@@ -133,32 +215,14 @@ def _bp_level(
     gamma: float,
     iterations: int,
     data_trunc: float,
+    hierarchy: int = 0,
 ) -> tuple[NDArray[np.int32], float, float, float]:
     """One level: returns the flow (2, h, w), its energy and data energy (quantised), and
     the outside cost used."""
-    h, w = s1.shape[:2]
-    nl = 2 * win + 1
     dat = _data_term(s1, s2, off, win, data_trunc)
     outside = min(_outside_value(dat), data_trunc)
     _fill_outside(dat, outside)
-    rng = _range_term(off, win, gamma)
-    msg = np.zeros((2, 4, h, w, nl), dtype=np.float32)
-    dual = np.zeros((2, h, w, nl), dtype=np.float32)
-    labels = np.full((2, h, w), win, dtype=np.int32)
-    best = labels.copy()
-    best_e, best_d = _labelling_energy(dat, rng, off, labels, s, trunc)
-    for _ in range(iterations):
-        # the dual (data) update first: sweeping before any data has reached the layers
-        # would spread nothing but the range term, a strong pull to zero flow
-        _dual_update(msg, dual, rng, dat)
-        _hsweeps(msg, dual, rng, off, s, trunc)
-        _dual_update(msg, dual, rng, dat)
-        _vsweeps(msg, dual, rng, off, s, trunc)
-        _decide(msg, dual, rng, labels)
-        e, ed = _labelling_energy(dat, rng, off, labels, s, trunc)
-        if e < best_e:
-            best_e, best_d = e, ed
-            best[:] = labels
+    best, best_e, best_d, _, _ = _solve_grid(dat, off, win, s, trunc, gamma, iterations, hierarchy)
     return off + best - win, best_e, best_d, outside
 
 
@@ -172,10 +236,12 @@ def sift_flow(
     levels: int = 4,
     top_window: int = 10,
     window: int = 2,
-    iterations: int = 8,
-    top_iterations: int = 15,
+    iterations: int = 2,
+    top_iterations: int = 8,
     data_truncation: float | None = None,
     cell_size: int = 3,
+    window_growth: int = 1,
+    multigrid: bool = True,
 ) -> SiftFlowResult:
     """SIFT flow of ``image1`` into ``image2`` (both 2-D, any sizes).
 
@@ -203,15 +269,24 @@ def sift_flow(
     top_window : int, default 10
         Search radius at the top level, pixels, centred on zero flow.
     window : int, default 2
-        Search radius below, around the upsampled coarser flow.
-    iterations : int, default 8
+        Search radius at the finest level, around the upsampled coarser flow.
+    iterations : int, default 2
         BP iterations per level below the top.
-    top_iterations : int, default 15
+    top_iterations : int, default 8
         BP iterations at the top level.
     data_truncation : float, optional
         Truncation of the data term; ``None`` (the reference's default): untruncated.
     cell_size : int, default 3
         Dense SIFT cell size, pixels.
+    window_growth : int, default 1
+        The search radius at level ``l`` below the top is ``window + window_growth * l``
+        (the reference's ``SIFTflowc2f``: ±4, ±3, ±2 on four levels).
+    multigrid : bool, default True
+        Start each level's messages from BP on 2 x 2 blocks of its own labels (the
+        reference's ``nHierarchy``: 2 coarser grids under the top level, ``levels - 1 - l``
+        under level ``l``; :data:`COARSE_ITERATIONS` each). With it, 2 iterations per level
+        reach a lower energy than the reference's 18–30 passes
+        (``bench/bench_siftflow_reference.py``, ``docs/siftflow.md``).
 
     Returns
     -------
@@ -239,8 +314,9 @@ def sift_flow(
        Shape Saliency", §5.2: SIFT flow between two best views.
     """
     _check_params(
-        alpha, d, eta, levels, top_window, window, iterations, top_iterations, data_truncation
-    )
+        alpha, d, eta, levels, top_window, window, iterations, top_iterations, data_truncation,
+        window_growth, multigrid,
+    )  # fmt: skip
     img1 = _as_image(image1, "image1")
     img2 = _as_image(image2, "image2")
     sift1 = dense_sift(img1, cell_size=cell_size)
@@ -257,6 +333,8 @@ def sift_flow(
         iterations=iterations,
         top_iterations=top_iterations,
         data_truncation=data_truncation,
+        window_growth=window_growth,
+        multigrid=multigrid,
     )
 
 
@@ -281,6 +359,8 @@ def _flow_from_sift(
     iterations: int,
     top_iterations: int,
     data_truncation: float | None,
+    window_growth: int,
+    multigrid: bool,
 ) -> SiftFlowResult:
     nlev = _effective_levels(sift1.shape, sift2.shape, levels)
     pyr1 = sift_pyramid(sift1, nlev)
@@ -295,12 +375,24 @@ def _flow_from_sift(
         if flow is None:
             off = np.zeros((2, h, w), dtype=np.int32)
             win, its = top_window, top_iterations
+            hierarchy = TOP_HIERARCHY
         else:
             off = _upsample_flow(flow.astype(np.float64), h, w)
-            win, its = window, iterations
+            # the reference widens the search on the coarser levels (wsize + i - 1)
+            win, its = window + window_growth * lev, iterations
+            hierarchy = nlev - 1 - lev
         gamma = eta * QUANT * (2.0**lev)
         flow, energy, data_energy, outside = _bp_level(
-            pyr1[lev], pyr2[lev], off, win, s, trunc, gamma, its, data_trunc
+            pyr1[lev],
+            pyr2[lev],
+            off,
+            win,
+            s,
+            trunc,
+            gamma,
+            its,
+            data_trunc,
+            hierarchy if multigrid else 0,
         )
     assert flow is not None
     u = flow[0].astype(np.int64)
