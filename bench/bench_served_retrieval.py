@@ -40,6 +40,7 @@ from bench.eval.metrics import retrieval_scores  # noqa: E402
 from service.settings import Settings  # noqa: E402
 from tests.support.real_data import DEMOSTHENES, LAURANA, LION  # noqa: E402
 from workers.geometry.analysis import analyse_mesh  # noqa: E402
+from workers.geometry.learned_metric import discriminant_distances, fit_discriminant  # noqa: E402
 from workers.geometry.mesh_io import format_from_filename, load_mesh  # noqa: E402
 from workers.geometry.retrieval import siftflow_rerank, vote_labels  # noqa: E402
 from workers.geometry.retrieval_methods import METHODS  # noqa: E402
@@ -50,15 +51,25 @@ BINS = np.linspace(0.0, 1.0, 11)
 
 
 def served_distances(
-    method: str, vectors: np.ndarray, views: list[np.ndarray], prefilter: int
+    method: str,
+    vectors: np.ndarray,
+    views: list[np.ndarray],
+    prefilter: int,
+    labels: list[str] | None = None,
 ) -> np.ndarray:
     """(n, n) distances, row q as the service ranks the collection for query q (itself
-    left out); +inf for candidates a re-ranking method never aligned."""
+    left out); +inf for candidates a re-ranking method never aligned. A learning method is
+    fitted on the other scans' ``labels``, as the service leaves the query's own out."""
     ranking = METHODS[method]
     n = len(vectors)
     out = np.full((n, n), np.inf)
     for q in range(n):
         others = np.array([j for j in range(n) if j != q])
+        if ranking.learns and labels is not None:
+            metric = fit_discriminant(vectors[others], [labels[j] for j in others])
+            if metric is not None:
+                out[q, others] = discriminant_distances(vectors[q], vectors[others], metric)
+                continue
         coarse = ranking.distance(vectors[q], vectors[others])
         if not ranking.reranks:
             out[q, others] = coarse
@@ -135,6 +146,9 @@ def real_queries(
     for name, (descriptors, best) in real.items():
         query = np.asarray(descriptors[ranking.descriptor])
         coarse = ranking.distance(query, vectors)
+        metric = fit_discriminant(vectors, labels) if ranking.learns else None
+        if metric is not None:
+            coarse = discriminant_distances(query, vectors, metric)
         if ranking.reranks:
             keep = np.argsort(coarse, kind="stable")[:prefilter]
             distances = np.full(len(vectors), np.inf)
@@ -183,7 +197,7 @@ def main() -> None:
         key = METHODS[method].descriptor
         vectors = np.array([a.descriptors[key] for a in analyses], dtype=np.float64)
         tick = time.perf_counter()
-        distances = served_distances(method, vectors, views, args.prefilter)
+        distances = served_distances(method, vectors, views, args.prefilter, labels)
         seconds = time.perf_counter() - tick
         scores = retrieval_scores(distances, labels)
         made = suggestions(distances, labels, METHODS[method].novelty_distance)

@@ -708,7 +708,7 @@ def _register_product_methods() -> None:
     from workers.geometry.retrieval_methods import DESCRIPTORS, METHODS
 
     for name, ranking in METHODS.items():
-        if ranking.reranks:
+        if ranking.reranks or ranking.learns:  # these need the others' labels: the served bench
             continue
 
         def function(item: Item, key: str = ranking.descriptor) -> np.ndarray:

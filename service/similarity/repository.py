@@ -78,6 +78,30 @@ class FeaturesRepository:
             .where(ObjectScan.object_id == object_id)
         ).all()
 
+    def curated_patterns(self) -> dict[str, list[str]]:
+        """Every analysed scan of an object whose record carries curated patterns: scan id ->
+        the patterns (a scan of several objects gets the union)."""
+        rows = self.session.execute(
+            select(ObjectScan.scan_id, HeritageObject.record)
+            .join(HeritageObject, HeritageObject.id == ObjectScan.object_id)
+            .join(ScanFeatures, ScanFeatures.scan_id == ObjectScan.scan_id)
+        ).all()
+        out: dict[str, list[str]] = {}
+        for scan_id, record in rows:
+            patterns = (record or {}).get("patterns") or []
+            for pattern in patterns:
+                if pattern not in out.setdefault(scan_id, []):
+                    out[scan_id].append(pattern)
+        return {scan_id: patterns for scan_id, patterns in out.items() if patterns}
+
+    def labels_stamp(self) -> tuple[Any, ...]:
+        """(objects, latest record change, links): changes whenever a curated label can."""
+        objects = select(func.count(), func.max(HeritageObject.updated_at)).select_from(
+            HeritageObject
+        )
+        links = select(func.count()).select_from(ObjectScan)
+        return (*self.session.execute(objects).one(), self.session.scalar(links))
+
     def labelled_neighbours(
         self, scan_id: str, own_objects: set[str]
     ) -> list[tuple[ScanFeatures, dict[str, object]]]:

@@ -14,15 +14,23 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from service.assignments.models import AttributeAssignment
-from service.assignments.schemas import AssignmentIn
+from service.assignments.schemas import (
+    MAX_EVIDENCE_NEIGHBOURS,
+    MAX_EVIDENCE_VOTES,
+    AssignmentIn,
+    Evidence,
+    NeighbourEvidence,
+    VoteShare,
+)
 from service.assignments.service import AssignmentService
 from service.errors import Conflict, NotFound
 from service.settings import Settings
 from service.similarity.models import ScanFeatures
 from service.similarity.repository import FeaturesRepository
 from service.similarity.rerank import Reranked, Reranker
-from workers.geometry.retrieval import labels_by_facet, mould_probability, vote_labels
-from workers.geometry.retrieval_methods import DEFAULT_METHOD, DESCRIPTORS, METHODS
+from workers.geometry.learned_metric import Discriminant, discriminant_distances, fit_discriminant
+from workers.geometry.retrieval import Vote, labels_by_facet, mould_probability, vote_labels
+from workers.geometry.retrieval_methods import DESCRIPTORS, ENRICHMENT_METHOD, METHODS
 
 KIND_METHOD = "flat-boundary-fraction"
 #: The most neighbours one request may ask for (the routes' bound on ``k``).
@@ -71,6 +79,52 @@ def _database(features: FeaturesRepository) -> str:
 
 
 COLLECTIONS = CollectionMatrices()
+
+
+class LearnedMetrics:
+    """The discriminant of a learning method, fitted on the collection's labelled scans and
+    kept while neither the features nor the labels change. The query's own scan is left
+    out of the fit, so a labelled scan is not ranked with the help of its own label."""
+
+    ENTRIES = 64
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._entries: OrderedDict[tuple[Any, ...], Discriminant | None] = OrderedDict()
+
+    def get(
+        self, features: FeaturesRepository, stamp: tuple[Any, ...], labels: tuple[Any, ...],
+        scan_ids: list[str], collection: np.ndarray, exclude: str | None,
+    ) -> Discriminant | None:  # fmt: skip
+        def key(left_out: str | None) -> tuple[Any, ...]:
+            return (_database(features), collection.shape[1], stamp, labels, left_out)
+
+        with self._lock:
+            if key(exclude) in self._entries:  # the same query again: no database read
+                self._entries.move_to_end(key(exclude))
+                return self._entries[key(exclude)]
+        patterns = features.curated_patterns()
+        # only a labelled query changes the fit when left out: the others share one
+        left_out = exclude if exclude in patterns else None
+        with self._lock:
+            found = key(left_out) in self._entries
+            fitted = self._entries.get(key(left_out))
+        if not found:
+            rows, names = [], []
+            for i, scan_id in enumerate(scan_ids):
+                if scan_id != left_out:
+                    for pattern in patterns.get(scan_id, []):
+                        rows.append(i)
+                        names.append(pattern)
+            fitted = fit_discriminant(collection[rows], names) if rows else None
+        with self._lock:
+            self._entries[key(left_out)] = self._entries[key(exclude)] = fitted
+            while len(self._entries) > self.ENTRIES:
+                self._entries.popitem(last=False)
+        return fitted
+
+
+LEARNED = LearnedMetrics()
 
 
 class RankingCache:
@@ -214,8 +268,9 @@ class SimilarityService:
                 "(POST /scans/{id}/analyses), or rank by another method"
             )
         stamp = self.features_of.stamp()
+        labels = self.features_of.labels_stamp() if ranking.learns else None
         considered = max(prefilter, k) if ranking.reranks else None
-        key = (_database(self.features_of), query_id, exclude, method, considered, stamp)
+        key = (_database(self.features_of), query_id, exclude, method, considered, stamp, labels)
         cached = RANKINGS.get(key) if query_id is not None and self.cache_entries else None
         if cached is not None:
             return self._matches(*cached, k=k, cached=True)
@@ -238,6 +293,13 @@ class SimilarityService:
                 reranked = reranker(query.best_view_sha256, [views[i] for i in keep])
             distances = np.full(len(scan_ids), np.inf)
             distances[keep] = reranked.distances
+        elif ranking.learns and labels is not None:
+            metric = LEARNED.get(self.features_of, stamp, labels, scan_ids, collection, exclude)
+            distances = (
+                discriminant_distances(vector, collection, metric)
+                if metric is not None
+                else ranking.distance(vector, collection)
+            )
         else:
             distances = ranking.distance(vector, collection)
         # the rest were never aligned; and no request asks for more than MAX_K, so an entry
@@ -270,7 +332,7 @@ class SimilarityService:
     # --- enrichment ----------------------------------------------------------------------
 
     def enrich(
-        self, scan_id: str, *, k: int = 5, threshold: float = 0.5, method: str = DEFAULT_METHOD
+        self, scan_id: str, *, k: int = 5, threshold: float = 0.5, method: str = ENRICHMENT_METHOD
     ) -> list[str]:
         """Write the guesses about a scan (or its object) that pass ``threshold``; returns the
         ids of the suggestions made (their graphs are pushed once committed). Terms the record
@@ -300,7 +362,9 @@ class SimilarityService:
         if familiar:
             for facet in ("patterns", "motifs", "style"):
                 labels = [labels_by_facet(rec)[facet] for _, rec in labelled]
-                for vote in vote_labels(labels, distances, k=k):
+                votes = vote_labels(labels, distances, k=k)
+                evidence = self._evidence(votes, labels, rows, distances, method)
+                for vote in votes:
                     if vote.confidence < threshold:
                         continue
                     guesses.append(
@@ -312,6 +376,7 @@ class SimilarityService:
                             [rows[i].scan_id for i in vote.voters],
                             scan_id,
                             target_object,
+                            evidence,
                         )  # fmt: skip
                     )
         probability = mould_probability(query.flat_boundary_fraction)
@@ -346,7 +411,7 @@ class SimilarityService:
     @staticmethod
     def _guess(
         facet: str, term: str, confidence: float, method: str, neighbours: list[str],
-        scan_id: str, object_id: str | None,
+        scan_id: str, object_id: str | None, evidence: Evidence | None = None,
     ) -> AssignmentIn:  # fmt: skip
         target = {"object_id": object_id} if object_id else {"scan_id": scan_id}
         return AssignmentIn(
@@ -356,6 +421,32 @@ class SimilarityService:
             confidence=round(float(confidence), 4),
             method=method,
             neighbours=neighbours,
+            evidence=evidence or Evidence(),
+        )
+
+    @staticmethod
+    def _evidence(
+        votes: Sequence[Vote], labels: Sequence[Sequence[str]], rows: Sequence[ScanFeatures],
+        distances: np.ndarray, method: str,
+    ) -> Evidence:  # fmt: skip
+        """The whole vote and every neighbour that took part in it, nearest first (cut to the
+        evidence's bounds: records may carry many terms)."""
+        voters = sorted({i for vote in votes for i in vote.voters}, key=lambda i: distances[i])
+        return Evidence(
+            votes=[
+                VoteShare(term=v.term, share=round(v.confidence, 4))
+                for v in votes[:MAX_EVIDENCE_VOTES]
+            ],
+            neighbours=[
+                NeighbourEvidence(
+                    scan_id=rows[i].scan_id,
+                    distance=round(float(distances[i]), 6),
+                    terms=sorted(set(labels[i]))[:MAX_EVIDENCE_VOTES],
+                )
+                for i in voters[:MAX_EVIDENCE_NEIGHBOURS]
+                if np.isfinite(distances[i])
+            ],
+            method_version=f"{method} {METHODS[method].version}",
         )
 
     def _already(self, record: dict[str, object], guess: AssignmentIn, scan_id: str) -> bool:

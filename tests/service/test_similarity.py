@@ -61,7 +61,7 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
 
     # retrieval: ranked, nearest first, with links to the best views
     similar = client.get(f"/scans/{scans['egg-a']}/similar", params={"k": 5}).json()
-    assert similar["method"] == "appearance"  # the default
+    assert similar["method"] == "learned"  # the default (appearance's order: one pattern)
     assert {item["scan_id"] for item in similar["items"]} == {scans["egg-b"], scans["fret"]}
     distances = [item["distance"] for item in similar["items"]]
     assert distances == sorted(distances)
@@ -103,6 +103,21 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
             continue
         assert s["method"] == "appearance-knn" and s["neighbours"]
         assert set(s["neighbours"]) <= set(scans.values())
+        # the evidence a curator reviews: the whole vote, the neighbours nearest first with
+        # their distances, terms and best views, and the method's version
+        evidence = s["evidence"]
+        assert evidence["method_version"] == "appearance 1"
+        shares = {v["term"]: v["share"] for v in evidence["votes"]}
+        assert shares[s["term"]] == pytest.approx(s["confidence"], abs=1e-4)
+        assert all(0 < share <= 1 for share in shares.values())  # a neighbour may carry many
+        voters = evidence["neighbours"]
+        assert {n["scan_id"] for n in voters} <= set(scans.values())
+        assert [n["distance"] for n in voters] == sorted(n["distance"] for n in voters)
+        for n in voters:
+            assert n["best_view"] == f"/scans/{n['scan_id']}/views/best.png"
+            assert client.get(n["best_view"]).headers["content-type"] == "image/png"
+        carriers = {n["scan_id"] for n in voters if s["term"] in n["terms"]}
+        assert set(s["neighbours"]) == carriers
     style = next(s for s in suggestions if s["facet"] == "style")
 
     # a curator accepts one: it becomes a curated statement

@@ -51,7 +51,7 @@ def test_the_api_method_parameter_lists_the_registry(client: TestClient) -> None
 def test_every_method_compares_a_registered_descriptor_and_the_bench_has_the_direct_ones() -> None:
     for name, method in METHODS.items():
         assert method.descriptor in DESCRIPTORS, name
-        if not method.reranks:
+        if not method.reranks and not method.learns:
             assert name in REGISTRY["retrieval"], name
 
 

@@ -108,6 +108,12 @@ class RankingMethod:
     #: A query farther than this from every labelled scan gets no pattern, motif or style
     #: suggestion: nothing in the collection looks like it (``None``: no such bound).
     novelty_distance: float | None = None
+    #: Changes when the method ranks differently (kept with each suggestion it makes).
+    version: str = "1"
+    #: Ranks along axes learned from the collection's curated patterns
+    #: (:mod:`workers.geometry.learned_metric`); ``distance`` is its fallback while fewer
+    #: than two patterns have two labelled scans each.
+    learns: bool = False
 
 
 DESCRIPTORS: Registry[Descriptor] = Registry("descriptor")
@@ -263,8 +269,23 @@ register_descriptor(
         "(strip-sift), followed by the saliency histogram",
     )
 )
-#: The method ``/similar`` and the enrichment use unless asked otherwise.
-DEFAULT_METHOD = "appearance"
+#: The method ``/similar`` and ``/searches`` rank by unless asked otherwise.
+DEFAULT_METHOD = "learned"
+#: The method whose neighbours vote on an upload's pattern, motifs and style. Not the
+#: learned metric: its votes are near-unanimous even when wrong (93 % right among the 98 %
+#: it would suggest at 0.6, against appearance's 97.5 % of 73 %; docs/retrieval.md).
+ENRICHMENT_METHOD = "appearance"
+register_method(
+    RankingMethod(
+        "learned",
+        "appearance",
+        appearance_distances,
+        "appearance's vector along the axes that best separate the collection's curated "
+        "patterns (shrinkage discriminant analysis; appearance until two patterns have two "
+        "labelled scans each)",
+        learns=True,
+    )
+)
 register_method(
     RankingMethod(
         "appearance",
@@ -300,5 +321,6 @@ register_method(
         "the best views aligned by SIFT flow (alignment energy per pixel; seed 001's method) "
         "after an appearance prefilter",
         reranks=True,
+        version="2",  # issue 17: the reference's multigrid and windows, 2 iterations a level
     )
 )

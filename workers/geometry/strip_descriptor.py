@@ -165,7 +165,7 @@ def appearance_distances(query: np.ndarray, collection: np.ndarray) -> np.ndarra
     """
     q, c = _appearance_rows(query, collection)
     split = BANDS * _PER_BAND
-    return strip_sift_distances(q[:split], c[:, :split]) + SALIENCY_WEIGHT * emd_distances(
+    return appearance_strip_distances(q, c) + SALIENCY_WEIGHT * emd_distances(
         q[split:], c[:, split:]
     )
 
