@@ -35,6 +35,9 @@ class AttributeAssignment(Base):
     confidence: Mapped[float]
     method: Mapped[str] = mapped_column(String(64))
     neighbours: Mapped[list[Any]] = mapped_column(default=list)  # scan ids that voted
+    # the vote, the neighbours' distances, the method's version (schemas.Evidence); NULL on
+    # guesses made before it was kept
+    evidence: Mapped[dict[str, Any] | None] = mapped_column(default=dict)
     status: Mapped[str] = mapped_column(String(16), index=True, default=ReviewStatus.pending)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     reviewed_at: Mapped[datetime | None]

@@ -10,6 +10,61 @@ from service.assignments.models import AttributeAssignment, ReviewStatus
 
 Facet = Literal["patterns", "motifs", "style", "kind"]
 
+#: Bounds of a guess's evidence (a vote of at most this many neighbours and terms).
+MAX_EVIDENCE_NEIGHBOURS = 100
+MAX_EVIDENCE_VOTES = 32
+
+
+class VoteShare(BaseModel):
+    """One term's share of the neighbours' vote."""
+
+    term: str = Field(min_length=1, max_length=64)
+    share: float = Field(ge=0.0, le=1.0, description="Rank-weighted share of the vote")
+
+
+class NeighbourEvidence(BaseModel):
+    """A labelled scan that voted: how far it was, and what it carries for the facet."""
+
+    scan_id: str = Field(min_length=1, max_length=36)
+    distance: float = Field(ge=0.0, allow_inf_nan=False)
+    terms: list[str] = Field(default_factory=list, max_length=MAX_EVIDENCE_VOTES)
+
+
+class Evidence(BaseModel):
+    """What a curator reviewing a guess needs beside the term: the whole vote, the
+    neighbours with their distances, and which version of the method made it."""
+
+    votes: list[VoteShare] = Field(default_factory=list, max_length=MAX_EVIDENCE_VOTES)
+    neighbours: list[NeighbourEvidence] = Field(
+        default_factory=list, max_length=MAX_EVIDENCE_NEIGHBOURS
+    )
+    method_version: str | None = Field(default=None, max_length=64)
+
+
+class NeighbourEvidenceOut(NeighbourEvidence):
+    best_view: str = Field(description="The neighbour's best view (a PNG)")
+    scan: str = Field(description="The neighbour scan")
+
+
+class EvidenceOut(Evidence):
+    neighbours: list[NeighbourEvidenceOut] = Field(default_factory=list)  # type: ignore[assignment]
+
+    @classmethod
+    def of(cls, stored: dict | None) -> EvidenceOut:
+        evidence = Evidence.model_validate(stored or {})
+        return cls(
+            votes=evidence.votes,
+            method_version=evidence.method_version,
+            neighbours=[
+                NeighbourEvidenceOut(
+                    **n.model_dump(),
+                    best_view=f"/scans/{n.scan_id}/views/best.png",
+                    scan=f"/scans/{n.scan_id}",
+                )
+                for n in evidence.neighbours
+            ],
+        )
+
 
 class AssignmentIn(BaseModel):
     """A guess to record: about an object, or about a scan not yet described."""
@@ -20,7 +75,10 @@ class AssignmentIn(BaseModel):
     term: str = Field(description="A slug of the facet's vocabulary scheme")
     confidence: float = Field(ge=0.0, le=1.0)
     method: str = Field(min_length=1, max_length=64)
-    neighbours: list[str] = Field(default_factory=list, description="Scan ids that voted")
+    neighbours: list[str] = Field(
+        default_factory=list, max_length=MAX_EVIDENCE_NEIGHBOURS, description="Scan ids that voted"
+    )
+    evidence: Evidence = Field(default_factory=Evidence)
 
     @model_validator(mode="after")
     def _one_target(self) -> AssignmentIn:
@@ -39,6 +97,7 @@ class AssignmentOut(BaseModel):
     confidence: float
     method: str
     neighbours: list[str]
+    evidence: EvidenceOut
     status: ReviewStatus
     created_at: datetime
     reviewed_at: datetime | None
@@ -55,6 +114,7 @@ class AssignmentOut(BaseModel):
             confidence=a.confidence,
             method=a.method,
             neighbours=list(a.neighbours),
+            evidence=EvidenceOut.of(a.evidence),
             status=ReviewStatus(a.status),
             created_at=a.created_at,
             reviewed_at=a.reviewed_at,

@@ -73,3 +73,59 @@ def test_guesses_about_scans_and_bad_guesses(client, auth, tmp_path) -> None:  #
     assert _guess(client, auth, scan_id=scan["id"], confidence=1.5).status_code == 422
     assert _guess(client, auth).status_code == 422  # no target
     assert _guess(client, auth, scan_id="no-such-scan").status_code == 422
+
+
+def test_evidence_is_kept_bounded_and_linked(client, auth) -> None:  # type: ignore[no-untyped-def]
+    obj = create(client, auth, buck_record())
+    evidence = {
+        "votes": [{"term": "fret", "share": 0.75}, {"term": "dentil", "share": 0.25}],
+        "neighbours": [{"scan_id": "s-1", "distance": 0.2, "terms": ["fret"]}],
+        "method_version": "appearance 1",
+    }
+    made = _guess(client, auth, object_id=obj["id"], evidence=evidence)
+    assert made.status_code == 201, made.text
+    listed = {a["id"]: a for a in client.get("/assignments").json()}
+    kept = listed[made.json()["id"]]["evidence"]
+    assert kept == made.json()["evidence"]
+    assert kept["votes"] == evidence["votes"] and kept["method_version"] == "appearance 1"
+    assert kept["neighbours"][0] | {"best_view": "", "scan": ""} == evidence["neighbours"][0] | {
+        "best_view": "",
+        "scan": "",
+    }
+    assert kept["neighbours"][0]["best_view"] == "/scans/s-1/views/best.png"
+    # without evidence (a client's own guess) it is empty, not missing
+    plain = _guess(client, auth, object_id=obj["id"], term="dentil").json()
+    assert plain["evidence"] == {"votes": [], "neighbours": [], "method_version": None}
+    # bounded: no unbounded list, no NaN distance, no share above 1
+    too_many = {"votes": [{"term": f"t{i}", "share": 0.01} for i in range(33)]}
+    for bad in (
+        too_many,
+        {"neighbours": [{"scan_id": "s", "distance": "NaN"}]},
+        {"votes": [{"term": "fret", "share": 1.5}]},
+    ):
+        response = _guess(client, auth, object_id=obj["id"], evidence=bad)
+        assert response.status_code == 422, bad
+        assert response.headers["content-type"] == "application/problem+json"
+    assert len(client.get("/assignments").json()) == 2  # nothing half-written
+
+
+def test_evidence_of_a_crowded_vote_is_cut_to_its_bounds() -> None:
+    """A record may carry more terms than the evidence keeps: the vote is cut, not refused
+    (which would fail the whole enrichment)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from service.assignments.schemas import MAX_EVIDENCE_VOTES
+    from service.similarity.service import SimilarityService
+    from workers.geometry.retrieval import vote_labels
+
+    labels = [[f"term-{i}-{j}" for j in range(20)] for i in range(5)]
+    rows = [SimpleNamespace(scan_id=f"scan-{i}") for i in range(5)]
+    distances = np.array([0.5, 0.1, np.inf, 0.3, 0.2])
+    votes = vote_labels(labels, distances, k=5)
+    assert len(votes) > MAX_EVIDENCE_VOTES
+    evidence = SimilarityService._evidence(votes, labels, rows, distances, "appearance")  # type: ignore[arg-type]
+    assert len(evidence.votes) == MAX_EVIDENCE_VOTES
+    assert [n.scan_id for n in evidence.neighbours] == ["scan-1", "scan-4", "scan-3", "scan-0"]
+    assert all(len(n.terms) <= MAX_EVIDENCE_VOTES for n in evidence.neighbours)
