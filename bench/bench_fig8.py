@@ -32,7 +32,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
 from scipy.stats import spearmanr
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -50,60 +49,17 @@ from workers.geometry.saliency import DEFAULT_READING, READINGS, mesh_saliency  
 from workers.geometry.simplify import map_to_vertices, simplify  # noqa: E402
 
 
-@njit(cache=True)
-def _closest_on_triangle(p, a, b, c):  # type: ignore[no-untyped-def]
-    """Barycentric coordinates of the point of triangle abc closest to p (Ericson 2005, 5.1.5)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = ab @ ap, ac @ ap
-    if d1 <= 0 and d2 <= 0:
-        return 1.0, 0.0, 0.0
-    bp = p - b
-    d3, d4 = ab @ bp, ac @ bp
-    if d3 >= 0 and d4 <= d3:
-        return 0.0, 1.0, 0.0
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0 and d1 >= 0 and d3 <= 0:
-        t = d1 / (d1 - d3)
-        return 1 - t, t, 0.0
-    cp = p - c
-    d5, d6 = ab @ cp, ac @ cp
-    if d6 >= 0 and d5 <= d6:
-        return 0.0, 0.0, 1.0
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0 and d2 >= 0 and d6 <= 0:
-        t = d2 / (d2 - d6)
-        return 1 - t, 0.0, t
-    va = d3 * d6 - d5 * d4
-    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return 0.0, 1 - t, t
-    scale = 1.0 / (va + vb + vc)
-    return 1 - (vb + vc) * scale, vb * scale, vc * scale
-
-
-@njit(parallel=True, cache=True)
-def _project_kernel(points, v, f, candidates, out):  # type: ignore[no-untyped-def]
-    for i in prange(points.shape[0]):
-        best = np.inf
-        for t in candidates[i]:
-            a, b, c = v[f[t, 0]], v[f[t, 1]], v[f[t, 2]]
-            u, w1, w2 = _closest_on_triangle(points[i], a, b, c)
-            q = u * a + w1 * b + w2 * c
-            d = ((points[i] - q) ** 2).sum()
-            if d < best:
-                best = d
-                out[i] = q
-
-
 def project(points: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Each point moved to the closest point of the nearest of 8 faces (by centroid)."""
     from scipy.spatial import cKDTree
+    from trimesh.triangles import closest_point
 
-    near = cKDTree(v[f].mean(axis=1)).query(points, k=min(8, len(f)), workers=-1)[1]
-    out = np.array(points, dtype=np.float64)
-    candidates = np.asarray(near, dtype=np.int64).reshape(len(points), -1)
-    _project_kernel(out.copy(), v, f, candidates, out)
-    return out
+    k = min(8, len(f))
+    near = np.asarray(cKDTree(v[f].mean(axis=1)).query(points, k=k, workers=-1)[1])
+    near = near.reshape(len(points), k)
+    on = closest_point(v[f][near.ravel()], np.repeat(points, k, axis=0)).reshape(-1, k, 3)
+    squared = ((on - np.asarray(points)[:, None]) ** 2).sum(axis=2)
+    return on[np.arange(len(points)), squared.argmin(axis=1)]
 
 
 def geometry_or_triangulation(vertices: np.ndarray, faces: np.ndarray) -> dict:
