@@ -45,11 +45,10 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-from bench.bench_served_retrieval import K_VOTE, THRESHOLD, reliability  # noqa: E402
+from bench.bench_served_retrieval import THRESHOLD, facet_vote, reliability  # noqa: E402
 from bench.eval.dataset import load_dataset  # noqa: E402
 from bench.eval.methods import ANALYSIS_SETTINGS, item_analysis  # noqa: E402
 from workers.geometry.learned_metric import discriminant_distances, fit_discriminant  # noqa: E402
-from workers.geometry.retrieval import vote_labels  # noqa: E402
 from workers.geometry.retrieval_methods import DEFAULT_METHOD, METHODS  # noqa: E402
 
 VARIANTS = ("decimated", "remeshed", "y-up")
@@ -128,7 +127,7 @@ def query_rows(
     return out
 
 
-def split_scores(distances, query_labels, labels, novelty) -> dict:
+def split_scores(method, distances, query_labels, labels, novelty) -> dict:
     labels_arr = np.array(labels)
     p1 = p4 = ap = 0.0
     made = []
@@ -140,7 +139,7 @@ def split_scores(distances, query_labels, labels, novelty) -> dict:
         p4 += float(same[:4].mean())
         hits = np.flatnonzero(same)
         ap += float(np.mean((np.arange(len(hits)) + 1) / (hits + 1))) if len(hits) else 0.0
-        votes = vote_labels([[label] for label in labels], row, k=K_VOTE)
+        votes = facet_vote(method, labels, row)
         novel = novelty is not None and float(row.min()) > novelty
         confidence = 0.0 if novel else votes[0].confidence
         made.append((votes[0].term, confidence, votes[0].term == query_labels[q]))
@@ -221,13 +220,13 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     own = list(range(len(items)))
     base = query_rows(args.method, collection, collection, own, labels)
-    labelled = split_scores(base, labels, labels, novelty)
+    labelled = split_scores(args.method, base, labels, labels, novelty)
     report("labelled (leave one out)", labelled)
     for kind in sorted({item.kind for item in items}):
         rows = [i for i, item in enumerate(items) if item.kind == kind]
         report(
             f"labelled, {kind} queries",
-            split_scores(base[rows], [labels[i] for i in rows], labels, novelty),
+            split_scores(args.method, base[rows], [labels[i] for i in rows], labels, novelty),
         )
     record["classes"] = classes
     record["confusion_top_vote"] = confusion(labelled["votes"], labels, classes)
@@ -247,13 +246,14 @@ def main() -> None:
         tick = time.perf_counter()
         vectors = np.array([variant_analysis(item, variant, cache_dir)[0][key] for item in items])
         rows = query_rows(args.method, vectors, collection, own, labels)
-        report(variant, split_scores(rows, labels, labels, novelty))
+        report(variant, split_scores(args.method, rows, labels, labels, novelty))
         record["splits"][variant]["seconds"] = time.perf_counter() - tick
     if args.untuned:
         other = list(load_dataset(args.untuned).items)
         vectors = np.array([item_analysis(item).descriptors[key] for item in other])
         rows = query_rows(args.method, vectors, collection, [None] * len(other), labels)
-        report("seed 7 queries", split_scores(rows, [i.pattern for i in other], labels, novelty))
+        truth = [i.pattern for i in other]
+        report("seed 7 queries", split_scores(args.method, rows, truth, labels, novelty))
     if args.json:
         args.json.write_text(json.dumps(record, indent=1) + "\n")
 

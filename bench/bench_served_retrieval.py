@@ -9,7 +9,8 @@ the 108 scans of ``bench/eval`` (9 patterns; moulds, bucks and mouldings, varied
 repeats, phase, noise, paint and pose; analysed by ``analyse_mesh`` as an upload is).
 
 Reported per method: p@1, p@4, mAP; enrichment (the top pattern of ``vote_labels`` over the 5
-nearest, as the service suggests) with its reliability table and expected calibration error;
+nearest, as the service suggests, scored by the method's calibration map where it has one)
+with its reliability table and expected calibration error;
 per-class p@4; and the three real scans of ``tests/data/real`` (a bust, a head, a lion: no
 pattern applies) as queries, with the confidence of the pattern they would be offered.
 
@@ -40,9 +41,10 @@ from bench.eval.metrics import retrieval_scores  # noqa: E402
 from service.settings import Settings  # noqa: E402
 from tests.support.real_data import DEMOSTHENES, LAURANA, LION  # noqa: E402
 from workers.geometry.analysis import analyse_mesh  # noqa: E402
+from workers.geometry.calibration import calibrate_votes  # noqa: E402
 from workers.geometry.learned_metric import discriminant_distances, fit_discriminant  # noqa: E402
 from workers.geometry.mesh_io import format_from_filename, load_mesh  # noqa: E402
-from workers.geometry.retrieval import siftflow_rerank, vote_labels  # noqa: E402
+from workers.geometry.retrieval import Vote, siftflow_rerank, vote_labels  # noqa: E402
 from workers.geometry.retrieval_methods import METHODS  # noqa: E402
 
 K_VOTE = 5
@@ -79,8 +81,19 @@ def served_distances(
     return out
 
 
+def facet_vote(method: str, labels: list[str], distances: np.ndarray) -> list[Vote]:
+    """The pattern vote as ``SimilarityService.enrich`` makes it: the K_VOTE nearest, scored
+    by the method's pattern calibration where it has one."""
+    facet_labels = [[label] for label in labels]
+    votes = vote_labels(facet_labels, distances, k=K_VOTE)
+    calibration = METHODS[method].calibrations.get("patterns")
+    if calibration is None:
+        return votes
+    return calibrate_votes(votes, facet_labels, distances, calibration, k=K_VOTE)
+
+
 def suggestions(
-    distances: np.ndarray, labels: list[str], novelty: float | None
+    method: str, distances: np.ndarray, labels: list[str], novelty: float | None
 ) -> list[tuple[str, float, bool]]:
     """(suggested pattern, confidence, right?) per query, from its K_VOTE nearest; confidence
     0 when the query is farther than the method's novelty distance from every other scan
@@ -89,7 +102,7 @@ def suggestions(
     for q in range(len(labels)):
         row = distances[q].copy()
         row[q] = np.inf
-        votes = vote_labels([[label] for label in labels], row, k=K_VOTE)
+        votes = facet_vote(method, labels, row)
         novel = novelty is not None and float(row.min()) > novelty
         out.append(
             (votes[0].term, 0.0 if novel else votes[0].confidence, votes[0].term == labels[q])
@@ -155,7 +168,7 @@ def real_queries(
             distances[keep] = siftflow_rerank(best, [views[j] for j in keep])
         else:
             distances = coarse
-        vote = vote_labels([[label] for label in labels], distances, k=K_VOTE)[0]
+        vote = facet_vote(method, labels, distances)[0]
         novel = ranking.novelty_distance is not None and distances.min() > ranking.novelty_distance
         out[name] = {
             "pattern": vote.term,
@@ -200,7 +213,7 @@ def main() -> None:
         distances = served_distances(method, vectors, views, args.prefilter, labels)
         seconds = time.perf_counter() - tick
         scores = retrieval_scores(distances, labels)
-        made = suggestions(distances, labels, METHODS[method].novelty_distance)
+        made = suggestions(method, distances, labels, METHODS[method].novelty_distance)
         table = reliability(made)
         real = real_queries(method, vectors, views, labels, args.prefilter, real_scans)
         record["methods"][method] = {

@@ -82,8 +82,9 @@ class Settings(BaseSettings):
         default=5, ge=1, le=100, description="Labelled neighbours that vote on a new scan"
     )
     enrichment_threshold: float = Field(
-        # docs/retrieval.md: at 0.6, 74 % of the labelled set get a pattern, 97.5 % of them right
-        default=0.6,
+        # docs/retrieval.md: at 0.7 (calibrated) 85 % of the labelled set get a pattern, 95.7 %
+        # of them right, leave one out (docs/bench/calibration.json)
+        default=0.7,
         ge=0.0,
         le=1.0,
         description="Guesses below this confidence are not written",

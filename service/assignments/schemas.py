@@ -20,6 +20,13 @@ class VoteShare(BaseModel):
 
     term: str = Field(min_length=1, max_length=64)
     share: float = Field(ge=0.0, le=1.0, description="Rank-weighted share of the vote")
+    confidence: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="The calibrated confidence of the term (absent where the facet has no "
+        "calibration map: the share is then the confidence)",
+    )
 
 
 class NeighbourEvidence(BaseModel):
@@ -39,6 +46,11 @@ class Evidence(BaseModel):
         default_factory=list, max_length=MAX_EVIDENCE_NEIGHBOURS
     )
     method_version: str | None = Field(default=None, max_length=64)
+    calibration: str | None = Field(
+        default=None,
+        max_length=200,
+        description="The calibration map that scored the confidence, and what it was fitted on",
+    )
 
 
 class NeighbourEvidenceOut(NeighbourEvidence):
@@ -55,6 +67,7 @@ class EvidenceOut(Evidence):
         return cls(
             votes=evidence.votes,
             method_version=evidence.method_version,
+            calibration=evidence.calibration,
             neighbours=[
                 NeighbourEvidenceOut(
                     **n.model_dump(),

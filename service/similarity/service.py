@@ -28,6 +28,7 @@ from service.settings import Settings
 from service.similarity.models import ScanFeatures
 from service.similarity.repository import FeaturesRepository
 from service.similarity.rerank import Reranked, Reranker
+from workers.geometry.calibration import calibrate_votes
 from workers.geometry.learned_metric import Discriminant, discriminant_distances, fit_discriminant
 from workers.geometry.retrieval import Vote, labels_by_facet, mould_probability, vote_labels
 from workers.geometry.retrieval_methods import DESCRIPTORS, ENRICHMENT_METHOD, METHODS
@@ -362,8 +363,16 @@ class SimilarityService:
         if familiar:
             for facet in ("patterns", "motifs", "style"):
                 labels = [labels_by_facet(rec)[facet] for _, rec in labelled]
-                votes = vote_labels(labels, distances, k=k)
-                evidence = self._evidence(votes, labels, rows, distances, method)
+                shares = vote_labels(labels, distances, k=k)
+                calibration = METHODS[method].calibrations.get(facet)
+                votes = (
+                    calibrate_votes(shares, labels, distances, calibration, k=k)
+                    if calibration is not None
+                    else shares
+                )
+                evidence = self._evidence(shares, votes, labels, rows, distances, method)
+                if calibration is not None:
+                    evidence.calibration = f"logistic: {calibration.fitted_on}"[:200]
                 for vote in votes:
                     if vote.confidence < threshold:
                         continue
@@ -426,15 +435,22 @@ class SimilarityService:
 
     @staticmethod
     def _evidence(
-        votes: Sequence[Vote], labels: Sequence[Sequence[str]], rows: Sequence[ScanFeatures],
-        distances: np.ndarray, method: str,
+        shares: Sequence[Vote], votes: Sequence[Vote], labels: Sequence[Sequence[str]],
+        rows: Sequence[ScanFeatures], distances: np.ndarray, method: str,
     ) -> Evidence:  # fmt: skip
-        """The whole vote and every neighbour that took part in it, nearest first (cut to the
+        """The whole vote (each term's share and, where calibrated, its confidence; most
+        confident first) and every neighbour that took part in it, nearest first (cut to the
         evidence's bounds: records may carry many terms)."""
+        share = {v.term: v.confidence for v in shares}
+        calibrated = shares is not votes
         voters = sorted({i for vote in votes for i in vote.voters}, key=lambda i: distances[i])
         return Evidence(
             votes=[
-                VoteShare(term=v.term, share=round(v.confidence, 4))
+                VoteShare(
+                    term=v.term,
+                    share=round(share[v.term], 4),
+                    confidence=round(v.confidence, 4) if calibrated else None,
+                )
                 for v in votes[:MAX_EVIDENCE_VOTES]
             ],
             neighbours=[

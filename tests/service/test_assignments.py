@@ -87,7 +87,8 @@ def test_evidence_is_kept_bounded_and_linked(client, auth) -> None:  # type: ign
     listed = {a["id"]: a for a in client.get("/assignments").json()}
     kept = listed[made.json()["id"]]["evidence"]
     assert kept == made.json()["evidence"]
-    assert kept["votes"] == evidence["votes"] and kept["method_version"] == "appearance 1"
+    assert kept["votes"] == [v | {"confidence": None} for v in evidence["votes"]]
+    assert kept["method_version"] == "appearance 1" and kept["calibration"] is None
     assert kept["neighbours"][0] | {"best_view": "", "scan": ""} == evidence["neighbours"][0] | {
         "best_view": "",
         "scan": "",
@@ -95,7 +96,12 @@ def test_evidence_is_kept_bounded_and_linked(client, auth) -> None:  # type: ign
     assert kept["neighbours"][0]["best_view"] == "/scans/s-1/views/best.png"
     # without evidence (a client's own guess) it is empty, not missing
     plain = _guess(client, auth, object_id=obj["id"], term="dentil").json()
-    assert plain["evidence"] == {"votes": [], "neighbours": [], "method_version": None}
+    assert plain["evidence"] == {
+        "votes": [],
+        "neighbours": [],
+        "method_version": None,
+        "calibration": None,
+    }
     # bounded: no unbounded list, no NaN distance, no share above 1
     too_many = {"votes": [{"term": f"t{i}", "share": 0.01} for i in range(33)]}
     for bad in (
@@ -125,7 +131,7 @@ def test_evidence_of_a_crowded_vote_is_cut_to_its_bounds() -> None:
     distances = np.array([0.5, 0.1, np.inf, 0.3, 0.2])
     votes = vote_labels(labels, distances, k=5)
     assert len(votes) > MAX_EVIDENCE_VOTES
-    evidence = SimilarityService._evidence(votes, labels, rows, distances, "appearance")  # type: ignore[arg-type]
+    evidence = SimilarityService._evidence(votes, votes, labels, rows, distances, "appearance")  # type: ignore[arg-type]
     assert len(evidence.votes) == MAX_EVIDENCE_VOTES
     assert [n.scan_id for n in evidence.neighbours] == ["scan-1", "scan-4", "scan-3", "scan-0"]
     assert all(len(n.terms) <= MAX_EVIDENCE_VOTES for n in evidence.neighbours)

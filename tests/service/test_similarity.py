@@ -96,6 +96,7 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
     suggestions = client.get(f"/objects/{target}/suggestions").json()
     facets = {(s["facet"], s["term"]) for s in suggestions}
     assert ("style", "regency") in facets  # every labelled neighbour agrees
+    assert any(facet == "patterns" for facet, _ in facets)  # a calibrated vote made it too
     for s in suggestions:
         assert s["status"] == "pending" and s["confidence"] >= 0.5
         if s["facet"] == "kind":  # the scan had no record yet: its shape says moulding
@@ -107,9 +108,14 @@ def test_similar_scans_and_suggestions_from_labelled_neighbours(
         # their distances, terms and best views, and the method's version
         evidence = s["evidence"]
         assert evidence["method_version"] == "appearance 1"
-        shares = {v["term"]: v["share"] for v in evidence["votes"]}
-        assert shares[s["term"]] == pytest.approx(s["confidence"], abs=1e-4)
-        assert all(0 < share <= 1 for share in shares.values())  # a neighbour may carry many
+        votes = {v["term"]: v for v in evidence["votes"]}
+        assert all(0 < v["share"] <= 1 for v in votes.values())  # a neighbour may carry many
+        # pattern votes are calibrated (the share kept beside it); other facets are not
+        calibrated = s["facet"] == "patterns"
+        assert (evidence["calibration"] is not None) == calibrated
+        scored = votes[s["term"]]["confidence" if calibrated else "share"]
+        assert scored == pytest.approx(s["confidence"], abs=1e-4)
+        assert all((v["confidence"] is not None) == calibrated for v in votes.values())
         voters = evidence["neighbours"]
         assert {n["scan_id"] for n in voters} <= set(scans.values())
         assert [n["distance"] for n in voters] == sorted(n["distance"] for n in voters)

@@ -16,13 +16,14 @@ method is one module with its functions and one :func:`register_descriptor` /
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
+from workers.geometry.calibration import APPEARANCE_PATTERNS, LogisticCalibration
 from workers.geometry.descriptors import d2_descriptor, saliency_histogram
 from workers.geometry.registry import Registry
 from workers.geometry.retrieval import emd_distances, l1_distances, view_vector
@@ -114,6 +115,10 @@ class RankingMethod:
     #: (:mod:`workers.geometry.learned_metric`); ``distance`` is its fallback while fewer
     #: than two patterns have two labelled scans each.
     learns: bool = False
+    #: Per facet (``patterns``, ``motifs``, ``style``), the map that turns its neighbours'
+    #: vote into a calibrated confidence (:mod:`workers.geometry.calibration`); a facet
+    #: without one is suggested at its raw vote share.
+    calibrations: Mapping[str, LogisticCalibration] = field(default_factory=dict)
 
 
 DESCRIPTORS: Registry[Descriptor] = Registry("descriptor")
@@ -291,8 +296,9 @@ register_method(
         "appearance",
         "appearance",
         appearance_distances,
-        "strip-sift and the saliency histogram together (the default)",
+        "strip-sift and the saliency histogram together (the enrichment's vote)",
         novelty_distance=APPEARANCE_NOVELTY,
+        calibrations={"patterns": APPEARANCE_PATTERNS},
     )
 )
 register_method(
