@@ -56,6 +56,17 @@ class SegmentationParams:
         A hypothesis this confident ends the search early.
     seed : int
         Seeds RANSAC and the registration samples; the result is deterministic.
+    surface_registration : bool
+        Register points spread over the surface by area (``registration_points`` of them,
+        each with its face's normal), with the residual cap set from the surface area, so
+        the result does not depend on the triangulation; ``False``: the registration mesh's
+        vertices and a cap from the analysis mesh's mean edge (before issue 18).
+    registration_points : int
+        Surface points of the registration (with ``surface_registration``).
+    axial_candidates : bool
+        When the paper's stages find nothing that verifies with ``stop_confidence``, scan
+        shifts along the moulding's axis for more hypotheses (the result's ``path`` says
+        which generator found the motif).
     """
 
     analysis_faces: int = 10_000
@@ -80,8 +91,15 @@ class SegmentationParams:
     min_confidence: float = 0.5
     stop_confidence: float = 0.6
     seed: int = 0
+    surface_registration: bool = True
+    registration_points: int = 30_000
+    axial_candidates: bool = True
 
     def __post_init__(self) -> None:
+        if self.registration_points < 1_000:
+            raise ValueError(
+                f"registration_points must be at least 1000, not {self.registration_points}"
+            )
         for name in ("analysis_faces", "registration_faces", "descriptor_faces"):
             if getattr(self, name) < 100:
                 raise ValueError(f"{name} must be at least 100, not {getattr(self, name)}")
@@ -138,6 +156,8 @@ class MotifSegmentation:
     diagnostics : dict
         Intermediate figures: mesh sizes, edge counts, every anchor tried with its candidate
         counts at each stage, and the verification of the chosen translation.
+    path : str
+        Which candidate generator proposed the motif (see the field's comment).
     """
 
     found: bool
@@ -156,3 +176,6 @@ class MotifSegmentation:
     motif_faces: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    #: which candidate generator proposed the motif: "descriptor-ransac" (the paper's
+    #: stages), "axial-shift" (the scan of shifts along the axis), "" when nothing was found
+    path: str = ""

@@ -44,6 +44,11 @@ def _check_anchor(anchor: object, vertices: np.ndarray) -> np.ndarray | None:
     return point
 
 
+def _face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    a = vertices[faces[:, 0]]
+    return np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+
+
 def _analyse(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -82,10 +87,18 @@ def _analyse(
     )  # fmt: skip
     timings["descriptors_s"] = time.perf_counter() - tick
 
-    mean_edge = float(
-        np.linalg.norm(small_v[small_f[:, 0]] - small_v[small_f[:, 1]], axis=1).mean()
-    )
-    registration = _Registration(fine_v, fine_f, 1.5 * mean_edge, params.seed)
+    if params.surface_registration:
+        # the cap a mesh of analysis_faces equilateral triangles of this area would give
+        area = float(np.linalg.norm(_face_cross(fine_v, fine_f), axis=1).sum() / 2)
+        edge = np.sqrt(area / (np.sqrt(3) / 4 * params.analysis_faces))
+        registration = _Registration.of_surface(
+            fine_v, fine_f, params.registration_points, 1.5 * edge, params.seed
+        )
+    else:
+        mean_edge = float(
+            np.linalg.norm(small_v[small_f[:, 0]] - small_v[small_f[:, 1]], axis=1).mean()
+        )
+        registration = _Registration.of_vertices(fine_v, fine_f, 1.5 * mean_edge, params.seed)
     axis, sweep = extrusion_axis(fine_v, fine_f)
     return _Analysis(
         registration, small_v, smoothed, small_f, edges, edge_distance, descriptors,
@@ -168,7 +181,7 @@ def segment_motif(
 
     diagnostics: dict[str, Any] = {
         "input": {"vertices": len(v), "faces": len(f)},
-        "registration_mesh": {"vertices": len(analysis.registration.points)},
+        "registration": {"points": len(analysis.registration.points)},
         "analysis_mesh": {"vertices": len(analysis.vertices), "faces": len(analysis.faces)},
         "edges": {
             "points": int(analysis.edges.vertices.sum()),
@@ -210,6 +223,7 @@ def _assemble(
         "match": best.match,
         "window": list(best.window),
         "harmonic": best.harmonic,
+        "path": best.path,
         "descriptor_agreement": best.descriptor_agreement,
         "inlier_share": best.inlier_share,
         "verification": final._asdict(),
@@ -240,7 +254,7 @@ def _assemble(
     return MotifSegmentation(
         True, confidence, message, anchor_index, anchor_point.copy(), match_index, match_point,
         best.translation.copy(), period, axis, ((anchor_point.copy(), axis), (match_point, axis)),
-        repetitions, motif_v, motif_f, timings, diagnostics,
+        repetitions, motif_v, motif_f, timings, diagnostics, best.path,
     )  # fmt: skip
 
 

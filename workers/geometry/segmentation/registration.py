@@ -39,6 +39,31 @@ class Verification(NamedTuple):
     overlap: float
 
 
+def surface_cloud(
+    vertices: np.ndarray, faces: np.ndarray, count: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` points on the surface, area-weighted with stratified barycentric draws
+    (deterministic for ``seed``), and the unit normal of the face each lies on. Faces with no
+    area are never drawn."""
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    cross = np.cross(b - a, c - a)
+    area = np.linalg.norm(cross, axis=1)
+    keep = area > 0
+    if not keep.any():
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    a, b, c, cross, area = a[keep], b[keep], c[keep], cross[keep], area[keep]
+    rng = np.random.default_rng(seed)
+    # stratified along the cumulative area: every face gets its share, no clumps
+    cumulative = np.cumsum(area)
+    targets = (np.arange(count) + rng.random(count)) / count * cumulative[-1]
+    which = np.minimum(np.searchsorted(cumulative, targets), len(area) - 1)
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    points = a[which] + u[:, None] * (b[which] - a[which]) + v[:, None] * (c[which] - a[which])
+    return points, cross[which] / area[which][:, None]
+
+
 class _Registration:
     """The registration mesh translated onto itself: the KD-tree and normals are built once
     and queried for every hypothesis.
@@ -49,14 +74,31 @@ class _Registration:
     block's next side face, not the ground, and is pulled along the axis.
     """
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray, cap: float, seed: int) -> None:
-        self.points = vertices
-        self.normals = vertex_normals(vertices, faces)
+    def __init__(self, points: np.ndarray, normals: np.ndarray, cap: float, seed: int) -> None:
+        self.points = points
+        self.normals = normals
         self.cap = cap
-        self.tree = cKDTree(vertices)
+        self.tree = cKDTree(points)
         self.weight = _NORMAL_WEIGHT * cap
-        self.oriented = cKDTree(np.hstack([vertices, self.weight * self.normals]))
+        self.oriented = cKDTree(np.hstack([points, self.weight * self.normals]))
         self.seed = seed
+
+    @classmethod
+    def of_vertices(
+        cls, vertices: np.ndarray, faces: np.ndarray, cap: float, seed: int
+    ) -> _Registration:
+        """The mesh's vertices with their normals (the path before issue 18: as dense and
+        even as the triangulation is)."""
+        return cls(vertices, vertex_normals(vertices, faces), cap, seed)
+
+    @classmethod
+    def of_surface(
+        cls, vertices: np.ndarray, faces: np.ndarray, count: int, cap: float, seed: int
+    ) -> _Registration:
+        """``count`` points spread over the surface by area, each with its face's normal, so
+        the registration sees a CAD mesh's large flat faces as densely as a scan's relief."""
+        points, normals = surface_cloud(vertices, faces, count, seed)
+        return cls(points, normals, cap, seed)
 
     def sample(self, direction: np.ndarray, budget: int) -> np.ndarray:
         """Up to ``budget`` vertex indices whose normal has an axial component."""

@@ -11,6 +11,7 @@ from workers.geometry.segmentation.features import EdgeDetection
 from workers.geometry.segmentation.params import SegmentationParams
 from workers.geometry.segmentation.registration import (
     _CHECK_POINTS,
+    _SCAN_POINTS,
     _SCREEN_POINTS,
     Verification,
     _Registration,
@@ -21,6 +22,9 @@ from workers.geometry.segmentation.registration import (
 _SCREEN_MIN, _REFINED_PER_ANCHOR = 0.1, 2
 # a harmonic T / k replaces T when it verifies this well and its residual stays this close
 _HARMONIC_CONTRAST, _HARMONIC_RESIDUAL = 0.3, 1.5
+# the axial-shift scan: lengths from 2 % to 67 % of the surface's extent along the axis (at
+# least 1.5 motifs must overlap), in this many steps; its deepest minima become hypotheses
+_AXIAL_RANGE, _AXIAL_STEPS, _AXIAL_HYPOTHESES = (0.02, 0.67), 400, 3
 
 
 class _Analysis(NamedTuple):
@@ -47,6 +51,9 @@ class _Candidate(NamedTuple):
     inlier_share: float
     window: tuple[float, float]
     harmonic: int
+    #: which candidate generator proposed it: the paper's descriptor stages and RANSAC line
+    #: ("descriptor-ransac") or the scan of shifts along the moulding's axis ("axial-shift")
+    path: str = "descriptor-ransac"
 
 
 def _matches(
@@ -198,7 +205,54 @@ def _search(
                     )  # fmt: skip
             if best is not None and best.verification.contrast >= params.stop_confidence:
                 return best, tried
+    if params.axial_candidates and analysis.axis is not None and len(anchors):
+        best = _axial_search(analysis, int(anchors[0]), best, tried)
     return best, tried
+
+
+def _axial_hypotheses(registration: _Registration, axis: np.ndarray) -> list[np.ndarray]:
+    """Translations along the axis where the surface lands on itself better than at the
+    lengths around: the deepest local minima of the trimmed registration error over a scan
+    of lengths, deepest first. Needs no descriptor and no vertex near a match, so it works
+    on any triangulation."""
+    index = registration.sample(axis, _SCAN_POINTS)
+    extent = float(np.ptp(registration.points @ axis))
+    if len(index) == 0 or extent <= 0:
+        return []
+    lengths = extent * np.linspace(*_AXIAL_RANGE, _AXIAL_STEPS)
+    errors = np.array([registration.trimmed_error(index, length * axis) for length in lengths])
+    finite = np.isfinite(errors)
+    if finite.sum() < 3:
+        return []
+    errors = np.where(finite, errors, errors[finite].max())
+    reference = float(np.median(errors))
+    minima = [
+        i for i in range(1, len(errors) - 1)
+        if errors[i] <= errors[i - 1] and errors[i] < errors[i + 1] and errors[i] < reference
+    ]  # fmt: skip
+    minima.sort(key=lambda i: errors[i])
+    return [lengths[i] * axis for i in minima[:_AXIAL_HYPOTHESES]]
+
+
+def _axial_search(
+    analysis: _Analysis, anchor: int, best: _Candidate | None, tried: list[dict[str, Any]]
+) -> _Candidate | None:
+    """The axial-shift hypotheses, refined and verified like the paper's; the better of
+    them and ``best``. The cut keeps the given anchor; the match is the analysis vertex
+    nearest the anchor moved by the translation."""
+    registration = analysis.registration
+    assert analysis.axis is not None
+    hypotheses = _axial_hypotheses(registration, analysis.axis)
+    tried.append({"path": "axial-shift", "anchor": anchor, "hypotheses": len(hypotheses)})
+    for translation in hypotheses:
+        refined, divisor, check = _reduce_harmonics(registration, registration.refine(translation))
+        if best is None or check.contrast > best.verification.contrast:
+            target = analysis.vertices[anchor] + refined
+            match = int(np.argmin(np.linalg.norm(analysis.vertices - target, axis=1)))
+            best = _Candidate(
+                anchor, match, refined, check, 0.0, 0.0, (0.0, 0.0), divisor, "axial-shift"
+            )
+    return best
 
 
 def _paper_match(analysis: _Analysis, params: SegmentationParams) -> dict[str, Any] | None:
