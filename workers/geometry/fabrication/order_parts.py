@@ -256,18 +256,57 @@ def motif_solid(source: SourceSurface, order: Order) -> tuple[Solid, float | Non
         along = source.vertices @ (np.asarray(axis) / np.linalg.norm(axis))
         margin = _END_TRIM * float(np.ptp(along))
         between = (float(along.min()) + margin, float(along.max()) - margin)
-    from workers.geometry.fabrication.relief import relief_solid  # trimesh: when used
-
-    motif = relief_solid(
-        source.vertices,
-        source.faces,
-        axis=axis,
-        between=between,
-        thickness_mm=order.thickness_mm,
-        mm_per_unit=source.mm_per_unit,
-        name="motif" if source.between is not None else "relief",
-    )
+    motif = _closed_motif(source, order, np.asarray(axis, dtype=np.float64), between)
     return motif, motif.info["period_mm"] if source.between is not None else None
+
+
+def _closed_motif(
+    source: SourceSurface, order: Order, axis: np.ndarray, between: tuple[float, float]
+) -> Solid:
+    """The surface closed the first way that gives a solid with no self-intersection: a
+    closed model's slab capped at its planes; the scan's own triangles with walls and a back
+    (``relief_solid``); else its front resampled as a height field (``heightfield_solid``).
+    ``info["front"]`` says which, ``info["rebuilt_because"]`` why the scan's own did not do."""
+    from workers.geometry.fabrication.rebuild import capped_slab, heightfield_solid
+    from workers.geometry.fabrication.relief import relief_solid  # trimesh: when used
+    from workers.geometry.fabrication.validation import validate  # numba: when used
+
+    name = "motif" if source.between is not None else "relief"
+    if source.between is not None:
+        capped = capped_slab(
+            source.vertices, source.faces, axis=axis, between=between,
+            mm_per_unit=source.mm_per_unit, name=name,
+        )  # fmt: skip
+        if capped is not None:
+            return capped
+    try:
+        motif = relief_solid(
+            source.vertices,
+            source.faces,
+            axis=axis,
+            between=between,
+            thickness_mm=order.thickness_mm,
+            mm_per_unit=source.mm_per_unit,
+            name=name,
+        )
+        problems = [
+            p for p in validate(motif, build_volume=order.build_volume_mm).problems
+            if "build volume" not in p  # pieces come later
+        ]  # fmt: skip
+        if not problems:
+            motif.info["front"] = "the scan's own triangles"
+            return motif
+        reason = "; ".join(problems)
+    except Unprintable as refused:
+        reason = str(refused)
+    try:
+        return heightfield_solid(
+            source.vertices, source.faces, axis=axis, between=between,
+            thickness_mm=order.thickness_mm, mm_per_unit=source.mm_per_unit, name=name,
+            reason=reason,
+        )  # fmt: skip
+    except Unprintable as also:
+        raise Unprintable(f"{reason}; resampled as a height field: {also}") from also
 
 
 def needs_period(period: float | None, product: str) -> float:

@@ -24,7 +24,7 @@ import trimesh
 
 from workers.geometry.fabrication.solid import Solid, Unprintable, from_manifold, to_manifold
 
-__all__ = ["facing_direction", "print_frame", "relief_solid"]
+__all__ = ["clip_between", "facing_direction", "print_frame", "relief_solid"]
 
 #: A vertex this close to a cutting plane (relative to the coordinates' size) lies on it:
 #: far above float32 rounding (6e-8), far below a scan's resolution.
@@ -269,6 +269,44 @@ def _loop_area(points_2d: np.ndarray, loop: np.ndarray) -> float:
     return float(abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) / 2)
 
 
+def clip_between(
+    vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, between: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The surface between two planes across the unit ``axis`` at ``between`` (positions
+    ``vertices @ axis``), triangles cut at each plane.
+
+    Raises
+    ------
+    ValueError
+        If ``between`` is not two increasing finite positions.
+    Unprintable
+        If nothing of the surface lies between the planes.
+    """
+    start, end = float(between[0]), float(between[1])
+    if not (np.isfinite(start) and np.isfinite(end) and end > start):
+        raise ValueError(f"between must be two increasing positions, not {between}")
+    from trimesh.intersections import slice_faces_plane
+
+    # a motif read back from a float32 PLY lies on its planes only to float32 rounding:
+    # put such vertices on the plane exactly, or the clip leaves slivers beside them
+    snap = _ON_PLANE_RELATIVE * float(np.abs(vertices).max() + np.ptp(vertices, axis=0).max())
+    positions = vertices @ axis
+    vertices = vertices.copy()
+    for position in (start, end):
+        near = np.abs(positions - position) <= snap
+        vertices[near] += np.outer(position - positions[near], axis)
+    vertices, faces = slice_faces_plane(
+        vertices, faces, plane_normal=axis, plane_origin=axis * start
+    )[:2]
+    if len(faces):
+        vertices, faces = slice_faces_plane(
+            vertices, faces, plane_normal=-axis, plane_origin=axis * end
+        )[:2]
+    if len(faces) == 0:
+        raise Unprintable("the surface has nothing between the two cutting planes")
+    return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+
+
 def relief_solid(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -354,27 +392,7 @@ def relief_solid(
 
     if between is not None:
         start, end = float(between[0]), float(between[1])
-        if not (np.isfinite(start) and np.isfinite(end) and end > start):
-            raise ValueError(f"between must be two increasing positions, not {between}")
-        from trimesh.intersections import slice_faces_plane
-
-        # a motif read back from a float32 PLY lies on its planes only to float32 rounding:
-        # put such vertices on the plane exactly, or the clip leaves slivers beside them
-        snap = _ON_PLANE_RELATIVE * float(np.abs(vertices).max() + np.ptp(vertices, axis=0).max())
-        positions = vertices @ axis_vector
-        vertices = vertices.copy()
-        for position in (start, end):
-            near = np.abs(positions - position) <= snap
-            vertices[near] += np.outer(position - positions[near], axis_vector)
-        vertices, faces = slice_faces_plane(
-            vertices, faces, plane_normal=axis_vector, plane_origin=axis_vector * start
-        )[:2]
-        if len(faces):
-            vertices, faces = slice_faces_plane(
-                vertices, faces, plane_normal=-axis_vector, plane_origin=axis_vector * end
-            )[:2]
-        if len(faces) == 0:
-            raise Unprintable("the surface has nothing between the two cutting planes")
+        vertices, faces = clip_between(vertices, faces, axis_vector, (start, end))
     mesh = _clean_surface(vertices, faces)
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64)
     out_vector = (

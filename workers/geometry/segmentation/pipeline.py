@@ -242,6 +242,8 @@ def _assemble(
     tick = time.perf_counter()
     period = float(np.linalg.norm(best.translation))
     axis = best.translation / period
+    anchor_point = _inside(vertices, anchor_point, axis, period)
+    anchor_index = int(np.argmin(np.linalg.norm(vertices - anchor_point, axis=1)))
     match_point = anchor_point + best.translation
     match_index = int(np.argmin(np.linalg.norm(vertices - match_point, axis=1)))
     along = (vertices - anchor_point) @ axis
@@ -256,6 +258,23 @@ def _assemble(
         best.translation.copy(), period, axis, ((anchor_point.copy(), axis), (match_point, axis)),
         repetitions, motif_v, motif_f, timings, diagnostics, best.path,
     )  # fmt: skip
+
+
+def _inside(
+    vertices: np.ndarray, anchor: np.ndarray, axis: np.ndarray, period: float
+) -> np.ndarray:
+    """The anchor moved by whole periods (the same phase of the repeat) as little as needed
+    for the slab ``[anchor, anchor + period]`` to lie within the mesh along the axis: an
+    anchor at the far end of a scan would otherwise cut a slab past it."""
+    along = (vertices - anchor) @ axis
+    low, high = (
+        int(np.ceil(along.min() / period - 1e-9)),
+        int(np.floor(along.max() / period + 1e-9)) - 1,
+    )
+    if low > high or low <= 0 <= high:
+        return anchor
+    k = low if low > 0 else high
+    return anchor + k * period * axis
 
 
 def _cut_slab(
