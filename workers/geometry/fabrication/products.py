@@ -112,7 +112,17 @@ def _motif_made(source: SourceSurface, order: Order) -> Made:
     motif, period = motif_solid(source, order)
     return Made(
         [],
-        {"period_mm": period, "motif_size_mm": [round(float(v), 3) for v in motif.extents]},
+        {
+            "period_mm": period,
+            "motif_size_mm": [round(float(v), 3) for v in motif.extents],
+            # how the front was closed, and why the scan's own triangles would not do
+            "front": motif.info.get("front"),
+            **(
+                {"rebuilt_because": motif.info["rebuilt_because"]}
+                if motif.info.get("rebuilt_because")
+                else {}
+            ),  # fmt: skip
+        },
         motif,
         period,
     )

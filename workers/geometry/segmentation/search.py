@@ -22,6 +22,8 @@ from workers.geometry.segmentation.registration import (
 _SCREEN_MIN, _REFINED_PER_ANCHOR = 0.1, 2
 # a harmonic T / k replaces T when it verifies this well and its residual stays this close
 _HARMONIC_CONTRAST, _HARMONIC_RESIDUAL = 0.3, 1.5
+# residuals below this share of the cap count as this much when harmonics are compared
+_RESIDUAL_FLOOR = 0.01
 # the axial-shift scan: lengths from 2 % to 67 % of the surface's extent along the axis (at
 # least 1.5 motifs must overlap), in this many steps; its deepest minima become hypotheses
 _AXIAL_RANGE, _AXIAL_STEPS, _AXIAL_HYPOTHESES = (0.02, 0.67), 400, 3
@@ -156,8 +158,10 @@ def _reduce_harmonics(
                 continue
             shorter = registration.refine(translation / k, max_change=0.1)
             check = registration.verify(shorter, _CHECK_POINTS)
+            # a floor under the residual: an exact model registers at T and T / 2 to rounding
+            floor = _RESIDUAL_FLOOR * registration.cap
             if check.contrast > _HARMONIC_CONTRAST and (
-                check.residual <= _HARMONIC_RESIDUAL * current.residual
+                check.residual <= _HARMONIC_RESIDUAL * max(current.residual, floor)
             ):
                 translation, current, divisor, reduced = shorter, check, divisor * k, True
                 break
