@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -81,6 +81,21 @@ class FabricationParameters(BaseModel):
         default=_ORDER.mould_box, description="mould: also the box to pour it in"
     )
     box_wall_mm: float = Field(default=_ORDER.box_wall_mm, gt=0, le=50)
+    mould_parts: Literal[1, 2] = Field(
+        default=1,
+        description="mould: 2 for a two-part silicone mould split at a parting plane, with "
+        "keys (undercut ornament)",
+    )
+    pin_clearance_mm: float = Field(
+        default=_ORDER.pin_clearance_mm,
+        ge=0,
+        le=2,
+        description="pieces: how much wider in radius a pin's hole is than the pin (the fit "
+        "your printer needs)",
+    )
+    pin_chamfer_mm: float = Field(
+        default=_ORDER.pin_chamfer_mm, ge=0, le=2, description="pieces: the pin tip's bevel"
+    )
     profile: list[tuple[float, float]] | None = Field(
         default=None,
         min_length=2,

@@ -11,20 +11,59 @@ flat back.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from workers.geometry.fabrication.solid import Solid, Unprintable, from_manifold, to_manifold
 
-__all__ = ["casting_mould", "mould_box"]
+if TYPE_CHECKING:
+    from manifold3d import Manifold
+
+__all__ = ["casting_mould", "mould_box", "two_part_mould"]
 
 #: The negative's pour face stops this far above the master's back, so the kernel never
 #: meets two coplanar faces there; a plaster cast's back is screeded flat anyway.
 _POUR_FACE_OFFSET_MM = 0.05
 
 
+#: The parting plane is looked for between these fractions of the master's height, at the
+#: level where the master is widest (the undercuts start above it), on this many levels.
+_PARTING_RANGE, _PARTING_LEVELS = (0.2, 0.9), 24
+#: Keys: cones at the block's four corners, their base radius this share of the wall; they
+#: sink this far (mm) into the half they stand on, so the union is not coplanar.
+_KEY_SHARE, _KEY_SINK_MM = 0.3, 0.5
+
+
 def _check_positive(**values: float) -> None:
     for key, value in values.items():
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{key} must be positive, not {value}")
+
+
+def _negative(master: Solid, wall_mm: float) -> tuple[Manifold, float, Manifold]:
+    """The block around ``master`` (on its back) minus the master, the cavity's volume, and
+    the master as the kernel's solid."""
+    _check_positive(wall_mm=wall_mm)
+    import manifold3d
+
+    low, high = master.bounds
+    if low[2] < -1e-6:
+        raise Unprintable("the master must lie on its back (Z >= 0) to be moulded")
+    size = high - low
+    block = manifold3d.Manifold.cube(
+        (
+            float(size[0] + 2 * wall_mm),
+            float(size[1] + 2 * wall_mm),
+            float(high[2] + wall_mm - _POUR_FACE_OFFSET_MM),
+        )
+    ).translate((float(low[0] - wall_mm), float(low[1] - wall_mm), _POUR_FACE_OFFSET_MM))
+    solid = to_manifold(master)
+    negative = block - solid
+    cavity = block.volume() - negative.volume()
+    if cavity <= 0:
+        raise Unprintable("the master leaves no cavity in the mould")
+    return negative, cavity, solid
 
 
 def casting_mould(master: Solid, *, wall_mm: float = 10.0, name: str = "mould") -> Solid:
@@ -67,25 +106,7 @@ def casting_mould(master: Solid, *, wall_mm: float = 10.0, name: str = "mould") 
     .. [2] Manifold (E. Lalish et al., the manifold3d library): the Boolean difference of
        the block and the master.
     """
-    _check_positive(wall_mm=wall_mm)
-    import manifold3d
-
-    low, high = master.bounds
-    if low[2] < -1e-6:
-        raise Unprintable("the master must lie on its back (Z >= 0) to be moulded")
-    size = high - low
-    block = manifold3d.Manifold.cube(
-        (
-            float(size[0] + 2 * wall_mm),
-            float(size[1] + 2 * wall_mm),
-            float(high[2] + wall_mm - _POUR_FACE_OFFSET_MM),
-        )
-    ).translate((float(low[0] - wall_mm), float(low[1] - wall_mm), _POUR_FACE_OFFSET_MM))
-    master_manifold = to_manifold(master)
-    negative = block - master_manifold
-    cavity = block.volume() - negative.volume()
-    if cavity <= 0:
-        raise Unprintable("the master leaves no cavity in the mould")
+    negative, cavity, _ = _negative(master, wall_mm)
     # turn it over (half a turn about X), so the cavity opens upwards, then rest it on Z = 0
     negative = negative.rotate((180.0, 0.0, 0.0))
     box = negative.bounding_box()
@@ -160,3 +181,78 @@ def mould_box(
     return from_manifold(
         outer - hollow, name, {"inside_mm": list(inside), "box_wall_mm": box_wall_mm}
     )
+
+
+def two_part_mould(
+    master: Solid, *, wall_mm: float = 10.0, name: str = "mould"
+) -> tuple[Solid, Solid]:
+    """The silicone negative of ``master`` in two halves: undercut ornament is cast in a
+    mould that opens at a parting plane instead of being pulled out of one block.
+
+    The block of :func:`casting_mould` (master on its back, silicone ``wall_mm`` around it)
+    is split by a horizontal parting plane at the height where the master's cross-section is
+    largest, between 20 % and 90 % of its height: below it nothing overhangs as seen from
+    above, so each half lets go of the cast in its own direction. Four conical keys stand on
+    the lower half's parting face at the block's corners, in the wall outside the master's
+    footprint, and the upper half has the matching sockets, so the halves register when
+    closed (the second half is poured against the first, so key and socket fit exactly).
+
+    Parameters
+    ----------
+    master : Solid
+        The printed master, closed and outward-wound, mm, its flat back on Z = 0.
+    wall_mm : float, default 10.0
+        Silicone around the master on every side but the back, mm (positive).
+    name : str, default "mould"
+        The halves are ``<name>-lower`` and ``<name>-upper``.
+
+    Returns
+    -------
+    (Solid, Solid)
+        The lower half (the master's back side, open at the back: the pour face) and the
+        upper half, each resting on Z = 0 in the master's orientation. ``info`` of both:
+        ``parting_z_mm`` (in the master's frame), ``keys``, ``wall_mm``, ``cavity_mm3`` (the
+        whole cavity, the plaster one cast takes) and ``silicone_mm3`` (both halves), and
+        ``half``.
+
+    Raises
+    ------
+    ValueError
+        If ``wall_mm`` is not positive, or the master is not a closed manifold.
+    Unprintable
+        If the master reaches below Z = 0 or leaves no cavity.
+
+    References
+    ----------
+    .. [1] Seed 000, "Restoration of Architectural Ornament for Historic Buildings", §5.1:
+       silicone moulds of printed masters. The parting plane at the widest section and the
+       registration keys are the usual practice for two-part moulds (this module's design).
+    """
+    import manifold3d
+
+    negative, cavity, solid = _negative(master, wall_mm)
+    low, high = master.bounds
+    levels = np.linspace(*_PARTING_RANGE, _PARTING_LEVELS) * float(high[2])
+    areas = [solid.slice(float(z)).area() for z in levels]
+    parting = float(levels[int(np.argmax(areas))])
+    upper, lower = negative.split_by_plane((0.0, 0.0, 1.0), parting)
+    radius = _KEY_SHARE * wall_mm
+    keys = []
+    for x in (low[0] - wall_mm / 2, high[0] + wall_mm / 2):
+        for y in (low[1] - wall_mm / 2, high[1] + wall_mm / 2):
+            keys.append(
+                manifold3d.Manifold.cylinder(radius + _KEY_SINK_MM, radius, 0.0, quality=32)
+                .translate((float(x), float(y), parting - _KEY_SINK_MM))
+            )  # fmt: skip
+    studs = manifold3d.Manifold.batch_boolean(keys, manifold3d.OpType.Add)
+    lower, upper = lower + studs, upper - studs
+    info = {
+        "wall_mm": wall_mm, "parting_z_mm": parting, "keys": len(keys),
+        "cavity_mm3": cavity, "silicone_mm3": lower.volume() + upper.volume(),
+    }  # fmt: skip
+    halves = []
+    for half, part in (("lower", lower), ("upper", upper)):
+        box = part.bounding_box()
+        part = part.translate((0.0, 0.0, -box[2]))
+        halves.append(from_manifold(part, f"{name}-{half}", info | {"half": half}))
+    return halves[0], halves[1]

@@ -97,6 +97,12 @@ class Order:
         Silicone around the master (``mould``).
     mould_box : bool, default False
         Also print the open box the silicone is poured in.
+    mould_parts : int, default 1
+        ``2``: the silicone negative in two halves split at a parting plane, with keys
+        (:func:`~workers.geometry.fabrication.mould.two_part_mould`), for undercut ornament.
+    pin_clearance_mm, pin_chamfer_mm : float, default 0.2, 0.5
+        The pins' fit: how much wider in radius a hole is than its pin, and the bevel of
+        the pin's tip.
     box_wall_mm : float, default 3.0
         That box's wall thickness.
     profile : tuple of (float, float), optional
@@ -128,6 +134,9 @@ class Order:
     pins: bool | None = None  # registration pins between pieces (default: on for pieces)
     wall_mm: float = 10.0  # silicone around the master
     mould_box: bool = False
+    mould_parts: int = 1  # 2: a two-part mould with a parting plane and keys
+    pin_clearance_mm: float = 0.2  # a pin's hole is this much wider in radius than the pin
+    pin_chamfer_mm: float = 0.5  # the pin's tip is bevelled this far
     box_wall_mm: float = 3.0
     profile: tuple[tuple[float, float], ...] | None = None  # (y, z) mm, for product profile
     profile_at: float = 0.5  # where along the axis to cut the scan's profile
@@ -140,6 +149,13 @@ class Order:
 
         if self.product not in PRODUCTS:
             raise ValueError(f"product must be one of {', '.join(PRODUCTS)}, not {self.product!r}")
+        if self.mould_parts not in (1, 2):
+            raise ValueError(f"mould_parts must be 1 or 2, not {self.mould_parts!r}")
+        self.pin_spec()  # the pin fields' own checks
+
+    def pin_spec(self) -> PinSpec:
+        """The pins this order asks for."""
+        return PinSpec(clearance_mm=self.pin_clearance_mm, chamfer_mm=self.pin_chamfer_mm)
 
 
 @dataclass(frozen=True)
@@ -357,7 +373,7 @@ def split_pieces(solid: Solid, order: Order, *, period: float | None, pins: bool
     period : float or None
         The motif period, mm, so that X cuts may fall on motif boundaries.
     pins : bool
-        Join the pieces with the default :class:`PinSpec` pins.
+        Join the pieces with the order's :class:`PinSpec` pins.
 
     Returns
     -------
@@ -382,7 +398,7 @@ def split_pieces(solid: Solid, order: Order, *, period: float | None, pins: bool
         solid,
         build_volume=order.build_volume_mm,
         period_mm=period,
-        pins=PinSpec() if pins else None,
+        pins=order.pin_spec() if pins else None,
     )
     return split.pieces
 

@@ -64,12 +64,22 @@ class PinSpec:
     clearance_mm: float = 0.2
     edge_margin_mm: float = 3.0
     per_cut: int = 2
+    #: the pin's tip is bevelled this far (along and in), so it finds its hole
+    chamfer_mm: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("diameter_mm", "length_mm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"PinSpec.{name} must be positive and finite, got {value!r}")
+        if not (
+            math.isfinite(self.chamfer_mm)
+            and 0 <= self.chamfer_mm < min(self.length_mm, self.diameter_mm / 2)
+        ):
+            raise ValueError(
+                "PinSpec.chamfer_mm must be >= 0 and less than the pin's length and radius, "
+                f"got {self.chamfer_mm!r}"
+            )
         for name in ("clearance_mm", "edge_margin_mm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -224,9 +234,15 @@ def _pin_cutters(
     hole_radius = _hole_polygon_radius(spec)
     pins, holes = [], []
     for u, v in points:
+        radius, bevel = spec.diameter_mm / 2.0, spec.chamfer_mm
         pin = manifold3d.Manifold.cylinder(
-            overlap + spec.length_mm, spec.diameter_mm / 2.0, quality=_PIN_SEGMENTS
+            overlap + spec.length_mm - bevel, radius, quality=_PIN_SEGMENTS
         )
+        if bevel > 0:  # the bevelled tip: a frustum on the shank (overlapping, not coplanar)
+            tip = manifold3d.Manifold.cylinder(
+                bevel + 0.01, radius, radius - bevel, quality=_PIN_SEGMENTS
+            ).translate([0.0, 0.0, overlap + spec.length_mm - bevel - 0.01])
+            pin = pin + tip
         hole = manifold3d.Manifold.cylinder(
             _HOLE_LEAD_MM + spec.hole_depth_mm, hole_radius, quality=_PIN_SEGMENTS
         )

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from workers.geometry.fabrication.mould import casting_mould, mould_box
+from workers.geometry.fabrication.mould import casting_mould, mould_box, two_part_mould
 from workers.geometry.fabrication.order_parts import (
     Order,
     Part,
@@ -311,10 +311,15 @@ def make_mould(source: SourceSurface, order: Order) -> Made:
     made = _motif_made(source, order)
     motif = made.motif
     assert motif is not None
-    negative = casting_mould(motif, wall_mm=order.wall_mm)
     made.master = fit_printer(motif, order, period=made.period_mm, pins=True)
     made.parts += [validated_part(p, "print", order) for p in made.master]
-    made.parts.append(validated_part(negative, "cast", order))
+    if order.mould_parts == 2:
+        halves = two_part_mould(motif, wall_mm=order.wall_mm)
+        made.parts += [validated_part(half, "cast", order) for half in halves]
+        negative = halves[0]
+    else:
+        negative = casting_mould(motif, wall_mm=order.wall_mm)
+        made.parts.append(validated_part(negative, "cast", order))
     if order.mould_box:
         box = mould_box(motif, wall_mm=order.wall_mm, box_wall_mm=order.box_wall_mm)
         made.parts += [
@@ -323,7 +328,9 @@ def make_mould(source: SourceSurface, order: Order) -> Made:
         ]
     made.summary["mould"] = {
         k: round(float(negative.info[k]), 1) for k in ("cavity_mm3", "silicone_mm3")
-    }
+    } | {"parts": order.mould_parts}
+    if order.mould_parts == 2:
+        made.summary["mould"]["parting_z_mm"] = round(float(negative.info["parting_z_mm"]), 2)
     return made
 
 

@@ -64,10 +64,18 @@ def _relief_bar(
 def _pin_volumes(spec: PinSpec) -> tuple[float, float]:
     """The volume a pin adds beyond its cut plane and its hole takes away, mm^3: a 24-gon
     inscribed in the pin's circle, one circumscribed about the hole's."""
-    pin_area = 0.5 * SEGMENTS * (spec.diameter_mm / 2) ** 2 * math.sin(2 * math.pi / SEGMENTS)
+
+    def inscribed(radius: float) -> float:
+        return 0.5 * SEGMENTS * radius**2 * math.sin(2 * math.pi / SEGMENTS)
+
+    radius, bevel = spec.diameter_mm / 2, spec.chamfer_mm
+    # the shank, then the bevelled tip: a frustum of similar polygons
+    low, high = inscribed(radius), inscribed(radius - bevel)
+    tip = bevel / 3 * (low + high + math.sqrt(low * high))
+    pin = low * (spec.length_mm - bevel) + tip
     hole_radius = spec.diameter_mm / 2 + spec.clearance_mm
     hole_area = SEGMENTS * hole_radius**2 * math.tan(math.pi / SEGMENTS)
-    return pin_area * spec.length_mm, hole_area * (spec.length_mm + 0.5)
+    return pin, hole_area * (spec.length_mm + 0.5)
 
 
 def _assert_closed_pieces(

@@ -109,3 +109,37 @@ def test_a_clean_motif_keeps_the_scans_own_triangles() -> None:
     result = fabricate(source, Order(product="motif"))
     assert result.summary["front"] == "the scan's own triangles"
     assert "rebuilt_because" not in result.summary
+
+
+def test_a_two_part_mould_splits_at_the_widest_level_with_keys() -> None:
+    from workers.geometry.fabrication.mould import casting_mould, two_part_mould
+
+    v, f = _relief()
+    master = relief_solid(v, f, axis=np.array([1.0, 0, 0]), between=(0.0, PERIOD))
+    one = casting_mould(master, wall_mm=8.0)
+    lower, upper = two_part_mould(master, wall_mm=8.0)
+    for half in (lower, upper):
+        assert validate(half).watertight and half.volume > 0
+        assert half.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+    # the keys add to one half what they take from the other: the silicone is the same
+    assert lower.volume + upper.volume == pytest.approx(one.volume, rel=1e-6)
+    assert lower.info["keys"] == 4 and lower.info["cavity_mm3"] == pytest.approx(
+        one.info["cavity_mm3"]
+    )
+    # the parting plane lies inside the master's height: both halves hold part of the cavity
+    top = float(master.bounds[1, 2])
+    assert 0.2 * top <= lower.info["parting_z_mm"] <= 0.9 * top
+
+
+def test_a_two_part_mould_order_and_pin_fit() -> None:
+    v, f = _relief()
+    source = SourceSurface(v, f, axis=np.array([1.0, 0, 0]), between=(0.0, PERIOD))
+    result = fabricate(source, Order(product="mould", mould_parts=2))
+    cast = [p.solid.name for p in result.parts if p.role == "cast"]
+    assert cast == ["mould-lower", "mould-upper"]
+    assert result.summary["mould"]["parts"] == 2 and "parting_z_mm" in result.summary["mould"]
+    with pytest.raises(ValueError, match="mould_parts"):
+        Order(product="mould", mould_parts=3)
+    with pytest.raises(ValueError, match="chamfer"):
+        Order(product="pieces", pin_chamfer_mm=3.0)  # more than the 2.5 mm radius
+    assert Order(product="pieces", pin_clearance_mm=0.35).pin_spec().hole_radius_mm == 2.85
