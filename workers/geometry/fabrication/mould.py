@@ -27,9 +27,8 @@ __all__ = ["casting_mould", "mould_box", "two_part_mould"]
 _POUR_FACE_OFFSET_MM = 0.05
 
 
-#: The parting plane is looked for between these fractions of the master's height, at the
-#: level where the master is widest (the undercuts start above it), on this many levels.
-_PARTING_RANGE, _PARTING_LEVELS = (0.2, 0.9), 24
+#: The crest of a relief: its vertices within this share of its depth from the top.
+_CREST_SHARE = 0.02
 #: Keys: cones at the block's four corners, their base radius this share of the wall; they
 #: sink this far (mm) into the half they stand on, so the union is not coplanar.
 _KEY_SHARE, _KEY_SINK_MM = 0.3, 0.5
@@ -186,16 +185,18 @@ def mould_box(
 def two_part_mould(
     master: Solid, *, wall_mm: float = 10.0, name: str = "mould"
 ) -> tuple[Solid, Solid]:
-    """The silicone negative of ``master`` in two halves: undercut ornament is cast in a
-    mould that opens at a parting plane instead of being pulled out of one block.
+    """The silicone negative of ``master`` in two halves, for ornament whose undercuts hold
+    a cast in one block.
 
     The block of :func:`casting_mould` (master on its back, silicone ``wall_mm`` around it)
-    is split by a horizontal parting plane at the height where the master's cross-section is
-    largest, between 20 % and 90 % of its height: below it nothing overhangs as seen from
-    above, so each half lets go of the cast in its own direction. Four conical keys stand on
-    the lower half's parting face at the block's corners, in the wall outside the master's
-    footprint, and the upper half has the matching sockets, so the halves register when
-    closed (the second half is poured against the first, so key and socket fit exactly).
+    is split by a parting plane across the moulding's face (normal +Y, up the face) through
+    the crest of the relief, the level up the face where it stands highest. Each half then
+    pulls away from the cast up or down the face, so an overhang on either side of the crest
+    lets go, which a one-piece mould pulled straight off would tear. Four conical keys stand
+    on the lower half's parting face in the side walls, beyond the master's ends, and the
+    upper half has the matching sockets, so the halves register when clamped (the second
+    half is poured against the first: key and socket fit exactly). The back stays open as
+    the pour face.
 
     Parameters
     ----------
@@ -209,11 +210,10 @@ def two_part_mould(
     Returns
     -------
     (Solid, Solid)
-        The lower half (the master's back side, open at the back: the pour face) and the
-        upper half, each resting on Z = 0 in the master's orientation. ``info`` of both:
-        ``parting_z_mm`` (in the master's frame), ``keys``, ``wall_mm``, ``cavity_mm3`` (the
-        whole cavity, the plaster one cast takes) and ``silicone_mm3`` (both halves), and
-        ``half``.
+        The half below the parting plane and the half above it, in the master's frame.
+        ``info`` of both: ``parting_y_mm`` (in the master's frame), ``keys``, ``wall_mm``,
+        ``cavity_mm3`` (the whole cavity, the plaster one cast takes), ``silicone_mm3``
+        (both halves) and ``half``.
 
     Raises
     ------
@@ -225,34 +225,36 @@ def two_part_mould(
     References
     ----------
     .. [1] Seed 000, "Restoration of Architectural Ornament for Historic Buildings", §5.1:
-       silicone moulds of printed masters. The parting plane at the widest section and the
+       silicone moulds of printed masters. The parting plane through the crest and the
        registration keys are the usual practice for two-part moulds (this module's design).
     """
     import manifold3d
 
-    negative, cavity, solid = _negative(master, wall_mm)
+    negative, cavity, _ = _negative(master, wall_mm)
     low, high = master.bounds
-    levels = np.linspace(*_PARTING_RANGE, _PARTING_LEVELS) * float(high[2])
-    areas = [solid.slice(float(z)).area() for z in levels]
-    parting = float(levels[int(np.argmax(areas))])
-    upper, lower = negative.split_by_plane((0.0, 0.0, 1.0), parting)
+    crest = master.vertices[:, 2] >= high[2] - _CREST_SHARE * (high[2] - low[2])
+    parting = float(np.median(master.vertices[crest, 1]))
+    # keep the plane off the block's own faces (a crest at the very edge of the face)
+    parting = float(
+        np.clip(parting, low[1] + 0.1 * (high[1] - low[1]), high[1] - 0.1 * (high[1] - low[1]))
+    )
+    upper, lower = negative.split_by_plane((0.0, 1.0, 0.0), parting)
     radius = _KEY_SHARE * wall_mm
+    top = float(high[2] + wall_mm)
     keys = []
     for x in (low[0] - wall_mm / 2, high[0] + wall_mm / 2):
-        for y in (low[1] - wall_mm / 2, high[1] + wall_mm / 2):
-            keys.append(
-                manifold3d.Manifold.cylinder(radius + _KEY_SINK_MM, radius, 0.0, quality=32)
-                .translate((float(x), float(y), parting - _KEY_SINK_MM))
-            )  # fmt: skip
+        for z in (top / 3, 2 * top / 3):
+            cone = manifold3d.Manifold.cylinder(radius + _KEY_SINK_MM, radius, 0.0, quality=32)
+            # the cone's axis turned from +Z to +Y, its base sunk into the lower half
+            cone = cone.rotate((-90.0, 0.0, 0.0))
+            keys.append(cone.translate((float(x), parting - _KEY_SINK_MM, float(z))))
     studs = manifold3d.Manifold.batch_boolean(keys, manifold3d.OpType.Add)
     lower, upper = lower + studs, upper - studs
     info = {
-        "wall_mm": wall_mm, "parting_z_mm": parting, "keys": len(keys),
+        "wall_mm": wall_mm, "parting_y_mm": parting, "keys": len(keys),
         "cavity_mm3": cavity, "silicone_mm3": lower.volume() + upper.volume(),
     }  # fmt: skip
-    halves = []
-    for half, part in (("lower", lower), ("upper", upper)):
-        box = part.bounding_box()
-        part = part.translate((0.0, 0.0, -box[2]))
-        halves.append(from_manifold(part, f"{name}-{half}", info | {"half": half}))
-    return halves[0], halves[1]
+    return (
+        from_manifold(lower, f"{name}-lower", info | {"half": "lower"}),
+        from_manifold(upper, f"{name}-upper", info | {"half": "upper"}),
+    )

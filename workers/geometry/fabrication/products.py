@@ -330,7 +330,7 @@ def make_mould(source: SourceSurface, order: Order) -> Made:
         k: round(float(negative.info[k]), 1) for k in ("cavity_mm3", "silicone_mm3")
     } | {"parts": order.mould_parts}
     if order.mould_parts == 2:
-        made.summary["mould"]["parting_z_mm"] = round(float(negative.info["parting_z_mm"]), 2)
+        made.summary["mould"]["parting_y_mm"] = round(float(negative.info["parting_y_mm"]), 2)
     return made
 
 

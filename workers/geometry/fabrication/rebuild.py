@@ -45,22 +45,25 @@ _CELL_MM = (0.1, 2.0)
 #: meet the surface are ragged scan edges, left out.
 _ROW_COVERAGE = 0.5
 _ON_PLANE_RELATIVE = 1e-6
+#: Normals summing (across the axis) to less than this share of the area cancel: the surface
+#: wraps round (a closed model's slab) and its mean normal points nowhere in particular.
+_CANCELLING = 0.01
 
 
 def front_direction(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """The facing direction of :func:`facing_direction`; for a surface whose normals cancel
-    (a slab of a closed solid), the main normal direction across the axis, turned to the
-    side whose faces spread further along it (a relief's front is not flat, a back is)."""
-    try:
-        return facing_direction(vertices, faces, axis)
-    except Unprintable:
-        pass
+    (across the axis they sum to under 1 % of its area: a slab of a closed solid), the main
+    normal direction across the axis, turned to the side whose faces spread further along
+    it (a relief's front is not flat, a back is)."""
     cross = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]],
                      vertices[faces[:, 2]] - vertices[faces[:, 0]])  # fmt: skip
     area = np.linalg.norm(cross, axis=1)
     used = area > 0
     if not used.any():
         raise Unprintable("the surface has no area")
+    summed = cross.sum(axis=0)
+    if np.linalg.norm(summed - axis * (summed @ axis)) > _CANCELLING * area.sum():
+        return facing_direction(vertices, faces, axis)
     normals = cross[used] / area[used, None]
     across = normals - np.outer(normals @ axis, axis)
     direction = np.linalg.eigh((across * area[used, None]).T @ across)[1][:, -1]

@@ -23,7 +23,7 @@ _SCREEN_MIN, _REFINED_PER_ANCHOR = 0.1, 2
 # a harmonic T / k replaces T when it verifies this well and its residual stays this close
 _HARMONIC_CONTRAST, _HARMONIC_RESIDUAL = 0.3, 1.5
 # residuals below this share of the cap count as this much when harmonics are compared
-_RESIDUAL_FLOOR = 0.01
+_RESIDUAL_FLOOR = 0.03
 # the axial-shift scan: lengths from 2 % to 67 % of the surface's extent along the axis (at
 # least 1.5 motifs must overlap), in this many steps; its deepest minima become hypotheses
 _AXIAL_RANGE, _AXIAL_STEPS, _AXIAL_HYPOTHESES = (0.02, 0.67), 400, 3

@@ -111,7 +111,7 @@ def test_a_clean_motif_keeps_the_scans_own_triangles() -> None:
     assert "rebuilt_because" not in result.summary
 
 
-def test_a_two_part_mould_splits_at_the_widest_level_with_keys() -> None:
+def test_a_two_part_mould_splits_through_the_crest_with_keys() -> None:
     from workers.geometry.fabrication.mould import casting_mould, two_part_mould
 
     v, f = _relief()
@@ -120,15 +120,16 @@ def test_a_two_part_mould_splits_at_the_widest_level_with_keys() -> None:
     lower, upper = two_part_mould(master, wall_mm=8.0)
     for half in (lower, upper):
         assert validate(half).watertight and half.volume > 0
-        assert half.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
     # the keys add to one half what they take from the other: the silicone is the same
     assert lower.volume + upper.volume == pytest.approx(one.volume, rel=1e-6)
     assert lower.info["keys"] == 4 and lower.info["cavity_mm3"] == pytest.approx(
         one.info["cavity_mm3"]
     )
-    # the parting plane lies inside the master's height: both halves hold part of the cavity
-    top = float(master.bounds[1, 2])
-    assert 0.2 * top <= lower.info["parting_z_mm"] <= 0.9 * top
+    # the parting plane runs through the crest: the relief stands highest at mid-face here
+    parting = lower.info["parting_y_mm"]
+    assert parting == pytest.approx(10.0, abs=1.0)  # sin(pi y / 20) peaks at y = 10
+    assert lower.vertices[:, 1].max() <= parting + 8.0 * 0.3 + 0.5 + 1e-6  # only keys pass
+    assert upper.vertices[:, 1].min() >= parting - 1e-6
 
 
 def test_a_two_part_mould_order_and_pin_fit() -> None:
@@ -137,7 +138,7 @@ def test_a_two_part_mould_order_and_pin_fit() -> None:
     result = fabricate(source, Order(product="mould", mould_parts=2))
     cast = [p.solid.name for p in result.parts if p.role == "cast"]
     assert cast == ["mould-lower", "mould-upper"]
-    assert result.summary["mould"]["parts"] == 2 and "parting_z_mm" in result.summary["mould"]
+    assert result.summary["mould"]["parts"] == 2 and "parting_y_mm" in result.summary["mould"]
     with pytest.raises(ValueError, match="mould_parts"):
         Order(product="mould", mould_parts=3)
     with pytest.raises(ValueError, match="chamfer"):
