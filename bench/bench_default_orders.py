@@ -13,7 +13,13 @@ at 12 heights (trimesh sections) every layer must be closed loops. How the motif
 made (``info["front"]``: the scan's own triangles, a closed model's capped slab, or a height
 field) is counted.
 
+With ``--workshop`` the orders a workshop would place next run too, on the CAD pieces, one
+demo moulding of each pattern and the three real scans of ``tests/data/real`` (ordered whole,
+as a relief, since no motif is found on them): a 600 mm run with a 90° corner as pieces for a
+250 × 210 × 210 mm printer, a mould with its box, and a two-part mould.
+
     python bench/bench_default_orders.py --json docs/bench/default_orders.json
+    python bench/bench_default_orders.py --workshop --json docs/bench/workshop_orders.json
 """
 
 from __future__ import annotations
@@ -40,22 +46,40 @@ from bench.check_prints_admesh import FIELDS, MUST_BE_ZERO  # noqa: E402
 from demo.records import demo_catalogue  # noqa: E402
 from synthetic import generate_moulding  # noqa: E402
 from synthetic.cad_ornament import cad_set  # noqa: E402
+from tests.support.real_data import DEMOSTHENES, LAURANA, LION  # noqa: E402
 from workers.geometry.fabrication.export import stl_bytes  # noqa: E402
 from workers.geometry.fabrication.orders import Order, SourceSurface, fabricate  # noqa: E402
 from workers.geometry.fabrication.solid import Solid, Unprintable  # noqa: E402
+from workers.geometry.mesh_io import format_from_filename, load_mesh  # noqa: E402
 from workers.geometry.segmentation import segment_motif  # noqa: E402
 
-PRODUCTS = ("motif", "pieces", "mould")
+SMALL_PRINTER = (250.0, 210.0, 210.0)
+DEFAULT_ORDERS = {name: Order(product=name) for name in ("motif", "pieces", "mould")}
+WORKSHOP_ORDERS = {
+    "run 600 mm + 90° corner, 250x210x210 printer": Order(
+        product="pieces", length_mm=600.0, corner_angle_deg=90.0, build_volume_mm=SMALL_PRINTER
+    ),
+    "mould with its box": Order(product="mould", mould_box=True),
+    "two-part mould": Order(product="mould", mould_parts=2),
+}
 
 
-def meshes(only: str | None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def meshes(only: str | None, workshop: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
     out = []
+    patterns: set[str] = set()
     for item in demo_catalogue():
         if item.kind in ("moulding", "buck") and item.spec.pattern != "plain":
+            if workshop and (item.kind != "moulding" or item.spec.pattern in patterns):
+                continue  # one moulding of each pattern
+            patterns.add(item.spec.pattern)
             scan = generate_moulding(item.spec)
             name = f"demo {item.filename} {item.spec.pattern} {item.kind}"
             out.append((name, scan.vertices, scan.faces))
     out += [(p.name, p.vertices, p.faces) for p in cad_set(poses=0)]
+    if workshop:
+        for path in (LAURANA, LION, DEMOSTHENES):
+            loaded = load_mesh(path, format_from_filename(path.name))
+            out.append((f"real {path.stem}", loaded.vertices, loaded.faces))
     return [m for m in out if only is None or only in m[0]]
 
 
@@ -83,10 +107,10 @@ def open_layers(mesh: trimesh.Trimesh, layers: int = 12) -> int:
     return bad
 
 
-def order_one(source: SourceSurface, product: str) -> dict:
+def order_one(source: SourceSurface, order: Order) -> dict:
     tick = time.perf_counter()
     try:
-        result = fabricate(source, Order(product=product))
+        result = fabricate(source, order)
     except Unprintable as refused:
         return {"ok": False, "message": str(refused), "seconds": time.perf_counter() - tick}
     seconds = time.perf_counter() - tick
@@ -110,18 +134,27 @@ def order_one(source: SourceSurface, product: str) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", help="meshes whose name contains this")
+    parser.add_argument("--workshop", action="store_true", help="the workshop's orders")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    orders = WORKSHOP_ORDERS if args.workshop else DEFAULT_ORDERS
     rows = []
-    for name, vertices, faces in meshes(args.only):
+    for name, vertices, faces in meshes(args.only, args.workshop):
         found = segment_motif(vertices, faces)
         row: dict = {"mesh": name, "found": found.found, "path": found.path, "orders": {}}
+        source = None
         if found.found:
             motif = found.motif_vertices.astype(np.float32).astype(np.float64)
             between = tuple(float(p @ found.axis) for p, _ in found.planes)
             source = SourceSurface(motif, found.motif_faces, axis=found.axis, between=between)  # type: ignore[arg-type]
-            for product in PRODUCTS:
-                row["orders"][product] = order_one(source, product)
+        elif name.startswith("real"):  # ordered whole: a relief with no period
+            source = SourceSurface(vertices, faces)
+            row["found"] = True  # counted: the order is placed
+        if source is not None:
+            for label, order in orders.items():
+                if source.between is None and order.length_mm is not None:
+                    continue  # a run needs a motif's period
+                row["orders"][label] = order_one(source, order)
         rows.append(row)
         shown = " ".join(
             f"{p}={'ok' if o['ok'] else 'FAIL: ' + o.get('message', 'invalid part')[:90]}"
@@ -129,23 +162,22 @@ def main() -> None:
         )
         print(f"{name:48} found={found.found!s:5} {shown}", flush=True)
     with_motif = [r for r in rows if r["found"]]
-    summary: dict = {
-        product: {
-            "meshes_with_motif": len(with_motif),
-            "succeeded": sum(r["orders"][product]["ok"] for r in with_motif),
+    summary: dict = {}
+    for label in orders:
+        placed = [r for r in with_motif if label in r["orders"]]
+        summary[label] = {
+            "placed": len(placed),
+            "succeeded": sum(r["orders"][label]["ok"] for r in placed),
             "refusals": [
-                [r["mesh"], r["orders"][product].get("message")]
-                for r in with_motif if not r["orders"][product]["ok"]
+                [r["mesh"], r["orders"][label].get("message")]
+                for r in placed if not r["orders"][label]["ok"]
             ],
-        }
-        for product in PRODUCTS
-    }  # fmt: skip
-    fronts = Counter(r["orders"]["motif"].get("front") for r in with_motif)
-    summary["motif_fronts"] = dict(fronts)
-    for product in PRODUCTS:
-        s = summary[product]
-        print(f"{product}: {s['succeeded']} of {s['meshes_with_motif']} succeed")
-    print(f"motif fronts: {dict(fronts)}")
+        }  # fmt: skip
+        print(f"{label}: {summary[label]['succeeded']} of {len(placed)} succeed")
+    first = next(iter(orders))
+    fronts = Counter(r["orders"][first].get("front") for r in with_motif if first in r["orders"])
+    summary["fronts"] = dict(fronts)
+    print(f"fronts: {dict(fronts)}")
     if args.json:
         args.json.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1) + "\n")
 

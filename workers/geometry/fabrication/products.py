@@ -117,11 +117,7 @@ def _motif_made(source: SourceSurface, order: Order) -> Made:
             "motif_size_mm": [round(float(v), 3) for v in motif.extents],
             # how the front was closed, and why the scan's own triangles would not do
             "front": motif.info.get("front"),
-            **(
-                {"rebuilt_because": motif.info["rebuilt_because"]}
-                if motif.info.get("rebuilt_because")
-                else {}
-            ),  # fmt: skip
+            **{k: motif.info[k] for k in ("front_cell_mm", "rebuilt_because") if motif.info.get(k)},
         },
         motif,
         period,

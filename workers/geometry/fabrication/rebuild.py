@@ -288,7 +288,8 @@ def heightfield_solid(
         "period_mm": length if between is not None else None, "thickness_mm": thickness_mm,
         "relief_depth_mm": float(np.ptp(height)), "holes_filled": int((~seen).sum()),
         "surface_faces": len(f),
-        "front": f"resampled as a height field from the front, {cell_mm:.2f} mm cells",
+        "front": "resampled as a height field from the front",
+        "front_cell_mm": round(cell_mm, 3),
         "rebuilt_because": reason,
     }  # fmt: skip
     return _finish(points, faces_out, frame, start, mm_per_unit, name, info)

@@ -67,6 +67,10 @@ class SegmentationParams:
         When the paper's stages find nothing that verifies with ``stop_confidence``, scan
         shifts along the moulding's axis for more hypotheses (the result's ``path`` says
         which generator found the motif).
+    cut_where_plain : bool
+        With an automatic anchor, move the cut along the axis (within one period: the same
+        repeat) to where the ornament is plainest, so the motif is cut between motifs, where
+        a restorer would join printed pieces; ``False``: through the anchor (the paper).
     """
 
     analysis_faces: int = 10_000
@@ -94,6 +98,7 @@ class SegmentationParams:
     surface_registration: bool = True
     registration_points: int = 30_000
     axial_candidates: bool = True
+    cut_where_plain: bool = True
 
     def __post_init__(self) -> None:
         if self.registration_points < 1_000:

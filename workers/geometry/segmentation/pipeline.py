@@ -44,6 +44,10 @@ def _check_anchor(anchor: object, vertices: np.ndarray) -> np.ndarray | None:
     return point
 
 
+#: Positions within one period where the cut may fall (see :func:`_plainest_cut`).
+_PHASE_BINS, _PHASE_WINDOW = 64, 7
+
+
 def _face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     a = vertices[faces[:, 0]]
     return np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
@@ -242,6 +246,8 @@ def _assemble(
     tick = time.perf_counter()
     period = float(np.linalg.norm(best.translation))
     axis = best.translation / period
+    if given_anchor is None and params.cut_where_plain:
+        anchor_point = _plainest_cut(analysis, anchor_point, axis, period)
     anchor_point = _inside(vertices, anchor_point, axis, period)
     anchor_index = int(np.argmin(np.linalg.norm(vertices - anchor_point, axis=1)))
     match_point = anchor_point + best.translation
@@ -258,6 +264,32 @@ def _assemble(
         best.translation.copy(), period, axis, ((anchor_point.copy(), axis), (match_point, axis)),
         repetitions, motif_v, motif_f, timings, diagnostics, best.path,
     )  # fmt: skip
+
+
+def _plainest_cut(
+    analysis: _Analysis, anchor: np.ndarray, axis: np.ndarray, period: float
+) -> np.ndarray:
+    """The anchor moved along the axis, within one period, to where the ornament is plainest:
+    where the least surface faces along the axis (a swept profile faces across it, a motif's
+    flanks along it), so the cut crosses the bare profile between motifs, not a motif."""
+    points, normals = analysis.registration.points, analysis.registration.normals
+    along = (points - anchor) @ axis
+    # the scan's own ends face along the axis too, all at one phase: leave them out
+    inner = (along > along.min() + period / 2) & (along < along.max() - period / 2)
+    if inner.sum() < _PHASE_BINS:
+        return anchor
+    phase = np.mod(along[inner], period) / period
+    weight = np.abs(normals[inner] @ axis)
+    bins = np.bincount(
+        np.minimum((phase * _PHASE_BINS).astype(np.int64), _PHASE_BINS - 1),
+        weights=weight, minlength=_PHASE_BINS,
+    )  # fmt: skip
+    # summed over a window of a tenth of the period (circularly): the middle of the widest
+    # plain stretch wins over the narrow inside of a bar, whose flanks lie just outside it
+    half = _PHASE_WINDOW // 2
+    smooth = sum(np.roll(bins, k) for k in range(-half, half + 1))
+    best = int(np.argmin(smooth))
+    return anchor + (best + 0.5) / _PHASE_BINS * period * axis
 
 
 def _inside(

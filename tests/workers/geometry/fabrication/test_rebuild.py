@@ -16,7 +16,7 @@ from workers.geometry.fabrication.orders import Order, SourceSurface, fabricate
 from workers.geometry.fabrication.rebuild import capped_slab, heightfield_solid
 from workers.geometry.fabrication.relief import relief_solid
 from workers.geometry.fabrication.validation import validate
-from workers.geometry.segmentation import segment_motif
+from workers.geometry.segmentation import SegmentationParams, segment_motif
 
 PERIOD = 30.0
 
@@ -33,8 +33,10 @@ def _relief(nx: int = 61, ny: int = 21) -> tuple[np.ndarray, np.ndarray]:
     return vertices, np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
 
 
-def _source_of(vertices: np.ndarray, faces: np.ndarray) -> SourceSurface:
-    found = segment_motif(vertices, faces)
+def _source_of(
+    vertices: np.ndarray, faces: np.ndarray, params: SegmentationParams | None = None
+) -> SourceSurface:
+    found = segment_motif(vertices, faces, params=params)
     assert found.found, found.message
     motif = found.motif_vertices.astype(np.float32).astype(np.float64)  # as its PLY stores it
     between = tuple(float(p @ found.axis) for p, _ in found.planes)
@@ -90,10 +92,11 @@ def test_default_orders_of_a_cad_model_print() -> None:
     [("jack-0008.ply", "pairs of faces intersect"), ("jack-0021.ply", "folds back")],
 )
 def test_demo_scans_that_did_not_print_now_do(filename: str, before: str) -> None:
-    """Two demo mouldings whose default orders failed (the reason each gave then)."""
+    """Two demo mouldings whose default orders failed (the reason each gave then), cut where
+    the segmentation cut them before it moved cuts to plain sections."""
     item = next(i for i in demo_catalogue() if i.filename == filename)
     scan = generate_moulding(item.spec)
-    source = _source_of(scan.vertices, scan.faces)
+    source = _source_of(scan.vertices, scan.faces, SegmentationParams(cut_where_plain=False))
     result = fabricate(source, Order(product="motif"))
     assert "height field" in result.summary["front"]
     assert before in result.summary["rebuilt_because"]
