@@ -322,7 +322,11 @@ def _closed_motif(
             reason=reason,
         )  # fmt: skip
     except Unprintable as also:
-        raise Unprintable(f"{reason}; resampled as a height field: {also}") from also
+        raise Unprintable(
+            f"{reason}; resampled as a height field: {also}. To try: segment again with "
+            "another anchor (a cut elsewhere in the motif), a larger thickness_mm, or order "
+            "from the whole scan (source scan_id)"
+        ) from also
 
 
 def needs_period(period: float | None, product: str) -> float:
