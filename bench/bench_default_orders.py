@@ -16,7 +16,9 @@ field) is counted.
 With ``--workshop`` the orders a workshop would place next run too, on the CAD pieces, one
 demo moulding of each pattern and the three real scans of ``tests/data/real`` (ordered whole,
 as a relief, since no motif is found on them): a 600 mm run with a 90° corner as pieces for a
-250 × 210 × 210 mm printer, a mould with its box, and a two-part mould.
+250 × 210 × 210 mm printer, a mould with its box, and a two-part mould. The two odedstein
+scans have no units and are unit-sized: they are taken as 400 mm at their largest (Laurana's
+are millimetres).
 
     python bench/bench_default_orders.py --json docs/bench/default_orders.json
     python bench/bench_default_orders.py --workshop --json docs/bench/workshop_orders.json
@@ -148,7 +150,11 @@ def main() -> None:
             between = tuple(float(p @ found.axis) for p, _ in found.planes)
             source = SourceSurface(motif, found.motif_faces, axis=found.axis, between=between)  # type: ignore[arg-type]
         elif name.startswith("real"):  # ordered whole: a relief with no period
-            source = SourceSurface(vertices, faces)
+            # the odedstein scans are unit-sized, without units: taken as 400 mm tall
+            largest = float(np.ptp(vertices, axis=0).max())
+            mm = 400.0 / largest if largest < 10 else 1.0
+            source = SourceSurface(vertices, faces, mm_per_unit=mm)
+            row["mm_per_unit"] = mm
             row["found"] = True  # counted: the order is placed
         if source is not None:
             for label, order in orders.items():

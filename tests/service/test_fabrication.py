@@ -139,6 +139,16 @@ def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(
     assert cavity == pytest.approx(whole["volume_mm3"], rel=0.01)
     _printable_files(client, job, [250.0, 210.0, 210.0])
 
+    # undercut ornament: a two-part mould, halves keyed at a parting plane
+    two = _order(client, auth, source=source, product="mould", parameters={"mould_parts": 2})
+    halves = _finished(client, two.json()["id"]).json()
+    cast = [p for p in halves["result"]["pieces"] if p["role"] == "cast"]
+    assert [p["name"] for p in cast] == ["mould-lower", "mould-upper"]
+    assert halves["result"]["mould"]["parts"] == 2 and "parting_y_mm" in halves["result"]["mould"]
+    one_piece = next(p for p in job["result"]["pieces"] if p["role"] == "cast")["volume_mm3"]
+    assert sum(p["volume_mm3"] for p in cast) == pytest.approx(one_piece, rel=1e-3)
+    _printable_files(client, halves, [250.0, 210.0, 210.0])
+
 
 def test_a_running_mould_profile_from_a_polyline_and_from_the_scan(
     client: TestClient, auth: Auth, segmented: dict[str, Any]
@@ -189,6 +199,9 @@ def test_orders_that_cannot_print_are_refused_with_a_reason(
     both = _order(client, auth, source={**motif, "scan_id": segmented["scan_id"]}, product="motif")
     assert both.status_code == 422 and "exactly one" in both.text
     assert _order(client, auth, source=motif, product="statue").status_code == 422
+    for bad in ({"mould_parts": 3}, {"pin_clearance_mm": -0.1}, {"pin_chamfer_mm": 9}):
+        refused_now = _order(client, auth, source=motif, product="mould", parameters=bad)
+        assert refused_now.status_code == 422, bad
     unknown = _order(client, auth, source={"segmentation_id": "nope"}, product="motif")
     assert unknown.status_code == 404
     assert _order(client, auth, role="researcher", source=motif, product="motif").status_code == 403
