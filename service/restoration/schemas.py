@@ -20,6 +20,11 @@ class SegmentationParams(BaseModel):
     edge_angle_degrees: float | None = Field(default=None, gt=0, lt=180)
     candidate_fraction: float | None = Field(default=None, gt=0, le=0.5)
     ransac_iterations: int | None = Field(default=None, ge=1, le=10_000)
+    cut_where_plain: bool | None = Field(
+        default=None,
+        description="with an automatic anchor, cut where the ornament is plainest, between "
+        "motifs (the default); false: through the anchor, as the paper does",
+    )
 
 
 class SegmentationRequest(BaseModel):

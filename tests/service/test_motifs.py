@@ -50,6 +50,7 @@ def test_a_motif_is_cut_from_a_moulding(
     assert job["status"] == "succeeded", job
     result = job["result"]
     assert result["found"] is True and result["confidence"] > 0.5
+    assert result["path"] in ("descriptor-ransac", "axial-shift")
     assert abs(result["period_mm"] - truth["period_mm"]) / truth["period_mm"] < 0.02
     normal = np.asarray(result["planes"][0]["normal"])
     assert abs(abs(normal @ np.asarray(truth["axis"]["direction"])) - 1) < 0.01

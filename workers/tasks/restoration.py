@@ -34,6 +34,7 @@ def _segmentation_params(options: dict[str, Any]) -> SegmentationParams:
         "simplify_faces": "analysis_faces",
         "candidate_fraction": "candidate_fraction",
         "ransac_iterations": "ransac_iterations",
+        "cut_where_plain": "cut_where_plain",
     }
     given: dict[str, Any] = {names[k]: v for k, v in options.items() if k in names}
     if "edge_angle_degrees" in options:
@@ -74,6 +75,8 @@ def segment_scan(ctx: JobContext) -> JobOutcome:
         ctx.progress(0.9, "storing the motif")
         summary |= {
             "period_mm": float(result.period) * mm,
+            # which candidate generator found it: the paper's stages or the axial-shift scan
+            "path": result.path,
             "translation": [float(v) for v in result.translation],
             "axis": [float(v) for v in result.axis],
             "anchor": {"vertex": result.anchor_index, "point": _point(result.anchor_point)},
