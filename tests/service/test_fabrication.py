@@ -140,7 +140,9 @@ def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(
     _printable_files(client, job, [250.0, 210.0, 210.0])
 
     # undercut ornament: a two-part mould, halves keyed at a parting plane
-    two = _order(client, auth, source=source, product="mould", parameters={"mould_parts": 2})
+    two = _order(
+        client, auth, source=source, product="mould", parameters={"mould_parts": 2, "wall_mm": 8}
+    )
     halves = _finished(client, two.json()["id"]).json()
     cast = [p for p in halves["result"]["pieces"] if p["role"] == "cast"]
     assert [p["name"] for p in cast] == ["mould-lower", "mould-upper"]
