@@ -64,7 +64,7 @@ def test_the_fit_calibrates_a_miscalibrated_score() -> None:
     assert fitted.weights[0] + fitted.weights[1] > 0  # more share, more confidence
     assert abs(fitted.weights[2]) < 0.2 * abs(fitted.weights[0] + fitted.weights[1])  # noise
     c = fitted.confidence(fresh_x)
-    assert ((0 < c) & (c < 1)).all()
+    assert ((c > 0) & (c < 1)).all()
 
 
 def test_fit_refuses_what_it_cannot_fit() -> None:
