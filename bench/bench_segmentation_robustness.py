@@ -43,7 +43,9 @@ from workers.geometry.mesh_io import format_from_filename, load_mesh  # noqa: E4
 from workers.geometry.segmentation import SegmentationParams, segment_motif  # noqa: E402
 
 SETTINGS = {
-    "before issue 18": SegmentationParams(surface_registration=False, axial_candidates=False),
+    "before issue 18": SegmentationParams(
+        surface_registration=False, axial_candidates=False, cut_where_plain=False
+    ),
     "now": SegmentationParams(),
 }
 
