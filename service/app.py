@@ -10,6 +10,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse, PlainTextResponse
 from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
@@ -19,10 +20,11 @@ from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
 from service.blobs import BlobStore
 from service.db import make_engine, make_session_factory
-from service.errors import install_problem_handlers
+from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
 from service.fabrication.routes import router as fabrication_router
 from service.graphs.repository import OutboxRepository
 from service.graphs.sync import GraphSync
+from service.http_habits import HttpHabitsMiddleware
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.routes import router as jobs_router
 from service.jobs.service import JobService
@@ -136,6 +138,15 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         summary="Scans of architectural ornament: upload, describe, analyse, fabricate.",
         lifespan=lifespan,
     )
+    app.add_middleware(HttpHabitsMiddleware)
+    if settings.cors_origin_list:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origin_list,
+            allow_methods=["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "If-Match", "If-None-Match"],
+            expose_headers=["ETag", "Link", "Location", "Server-Timing"],
+        )
     app.add_middleware(ServerTimingMiddleware)
     install_problem_handlers(app)
     app.include_router(scans_router)
@@ -207,7 +218,8 @@ def _add_problem_schema(app: FastAPI) -> None:
         if app.openapi_schema:
             return app.openapi_schema
         schema = original()
-        schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = {
+        components = schema.setdefault("components", {})
+        components.setdefault("schemas", {})["Problem"] = {
             "type": "object",
             "description": "RFC 9457 problem details",
             "properties": {
@@ -219,6 +231,21 @@ def _add_problem_schema(app: FastAPI) -> None:
             },
             "required": ["type", "title", "status", "detail"],
         }
+        # an API key as a bearer token, so /docs can authorise; reads work without one
+        components["securitySchemes"] = {
+            "apiKey": {"type": "http", "scheme": "bearer", "description": "An API key"}
+        }
+        schema["security"] = [{"apiKey": []}, {}]
+        # a validation error is answered as the problem document it is (service.errors)
+        problem = {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
+        for operations in schema.get("paths", {}).values():
+            for operation in operations.values():
+                answer = operation.get("responses", {}).get("422")
+                if answer is not None:
+                    answer["content"] = problem
+                    answer["description"] = "The request is not valid (a problem document)"
+        for unused in ("HTTPValidationError", "ValidationError"):
+            components["schemas"].pop(unused, None)
         app.openapi_schema = schema
         return schema
 

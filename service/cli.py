@@ -23,6 +23,18 @@ log = logging.getLogger("heritage")
 STORE_DEADLINE_SLACK_SECONDS = 5.0
 
 
+def served_base_iri(host: str, port: int) -> str:
+    """The base IRI of a server bound to ``host:port`` (a wildcard address names this host's
+    loopback, an IPv6 address goes in brackets)."""
+    if host in ("0.0.0.0", ""):
+        host = "127.0.0.1"
+    elif host == "::":
+        host = "::1"
+    if ":" in host:
+        host = f"[{host}]"
+    return f"http://{host}:{port}/"
+
+
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -31,6 +43,9 @@ def _serve(args: argparse.Namespace) -> int:
     from service.rdf.embedded import EmbeddedStoreProcess
     from service.rdf.supervisor import StoreSupervisor
 
+    if "HERITAGE_BASE_IRI" not in os.environ:  # the IRIs name where this server answers
+        os.environ["HERITAGE_BASE_IRI"] = served_base_iri(args.host, args.port)
+        get_settings.cache_clear()
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     if args.migrate or settings.database_url.startswith("sqlite"):

@@ -50,7 +50,13 @@ class Settings(BaseSettings):
 
     base_iri: str = Field(
         default="http://127.0.0.1:8000/",
-        description="Prefix of every object, scan and file IRI; where the API is reachable",
+        description="Prefix of every object, scan and file IRI; where the API is reachable "
+        "(unset, `heritage serve` takes it from --host and --port)",
+    )
+    cors_origins: str = Field(
+        default="",
+        description="Comma-separated origins allowed to call the API from a browser (CORS); "
+        "empty: none",
     )
     sparql_url: str = Field(
         default="",
@@ -182,6 +188,10 @@ class Settings(BaseSettings):
                 "HERITAGE_DATABASE_URL must be an sqlite:// or postgresql+psycopg:// URL"
             )
         return self
+
+    @property
+    def cors_origin_list(self) -> list[str]:
+        return [o.strip().rstrip("/") for o in self.cors_origins.split(",") if o.strip()]
 
     @property
     def uses_embedded_broker(self) -> bool:

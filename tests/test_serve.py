@@ -47,7 +47,8 @@ def test_upload_ingest_ready_over_real_http(tmp_path: Path) -> None:
         sparql = SPARQLWrapper(f"{serve.url}/sparql")
         sparql.setQuery(
             "PREFIX crmdig: <http://www.cidoc-crm.org/extensions/crmdig/> "
-            f"ASK {{ <http://127.0.0.1:8000/scans/{scan_id}> a crmdig:D9_Data_Object }}"
+            # the IRIs name the server's own --host and --port (HERITAGE_BASE_IRI unset)
+            f"ASK {{ <{serve.url}/scans/{scan_id}> a crmdig:D9_Data_Object }}"
         )
         sparql.setReturnFormat(JSON)
         assert sparql.query().convert()["boolean"] is True

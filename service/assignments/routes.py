@@ -1,8 +1,6 @@
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Query, Request, status
+from fastapi import APIRouter, Request, Response, status
 from fastapi.responses import JSONResponse
 from sqlalchemy.orm import Session
 
@@ -11,6 +9,7 @@ from service.assignments.schemas import AssignmentIn, AssignmentOut
 from service.assignments.service import AssignmentService, Reviewed
 from service.deps import AnalystKey, AssignmentsDep, CuratorKey, SessionDep, SettingsDep
 from service.errors import Conflict, Forbidden, Invalid, NotFound, Unauthorized, problem_responses
+from service.paging import Limit, Offset, link_pages
 
 router = APIRouter(prefix="/assignments", tags=["assignments"])
 WRITE_ERRORS = problem_responses(Unauthorized, Forbidden, Invalid, NotFound, Conflict)
@@ -45,17 +44,20 @@ def record_assignment(
 
 @router.get("", response_model=list[AssignmentOut])
 def list_assignments(
+    request: Request,
+    response: Response,
     assignments: AssignmentsDep,
     settings: SettingsDep,
     status: ReviewStatus | None = None,
     object_id: str | None = None,
     scan_id: str | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Limit = 50,
+    offset: Offset = 0,
 ) -> list[AssignmentOut]:
     rows = assignments.page(
         status=status, object_id=object_id, scan_id=scan_id, limit=limit, offset=offset
     )
+    link_pages(request, response, limit=limit, offset=offset, total=None, returned=len(rows))
     return [AssignmentOut.of(a, base=settings.base_iri) for a in rows]
 
 

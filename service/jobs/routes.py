@@ -1,8 +1,6 @@
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Request, Response
 from fastapi.responses import FileResponse
 
 from service.deps import BlobsDep, JobsDep, SettingsDep
@@ -12,20 +10,24 @@ from service.jobs.models import JobStatus
 from service.jobs.schemas import JobOut, JobPage
 from service.linked_data import NEGOTIATED_RESPONSES, RDF_FORMATS, rdf_response
 from service.negotiation import negotiate
+from service.paging import Limit, Offset, link_pages
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 
 @router.get("", response_model=JobPage)
 def list_jobs(
+    request: Request,
+    response: Response,
     jobs: JobsDep,
     scan_id: str | None = None,
     status: JobStatus | None = None,
     kind: str | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Limit = 50,
+    offset: Offset = 0,
 ) -> JobPage:
     rows, total = jobs.page(scan_id=scan_id, status=status, kind=kind, limit=limit, offset=offset)
+    link_pages(request, response, limit=limit, offset=offset, total=total, returned=len(rows))
     return JobPage(items=[JobOut.of(j) for j in rows], total=total, limit=limit, offset=offset)
 
 

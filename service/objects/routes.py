@@ -24,6 +24,7 @@ from service.linked_data import NEGOTIATED_RESPONSES, represent
 from service.objects.importer import plan_import, run_import
 from service.objects.schemas import ObjectOut, ObjectPage
 from service.objects.service import InvalidRecord, Saved
+from service.paging import Limit, Offset, link_pages
 
 router = APIRouter(prefix="/objects", tags=["objects"])
 WRITE_ERRORS = problem_responses(Unauthorized, Forbidden, InvalidRecord, Conflict)
@@ -108,17 +109,20 @@ async def import_objects(
 
 @router.get("", response_model=ObjectPage)
 def list_objects(
+    request: Request,
+    response: Response,
     objects: ObjectsDep,
     settings: SettingsDep,
     kind: str | None = None,
     accession: Annotated[
         str | None, Query(description="Only the object with this accession id (exact match)")
     ] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Limit = 50,
+    offset: Offset = 0,
 ) -> ObjectPage:
     """Objects, newest first; `kind` and `accession` narrow the list."""
     rows, total = objects.page(kind=kind, limit=limit, offset=offset, accession=accession)
+    link_pages(request, response, limit=limit, offset=offset, total=total, returned=len(rows))
     return ObjectPage(
         items=[ObjectOut.of(o, base=settings.base_iri) for o in rows],
         total=total,

@@ -22,6 +22,7 @@ from service.graphs.build import build_graph
 from service.graphs.kinds import SCAN
 from service.jobs.schemas import JobOut
 from service.linked_data import NEGOTIATED_RESPONSES, represent
+from service.paging import Limit, Offset, link_pages
 from service.scans.models import ScanStatus
 from service.scans.schemas import ScanOut, ScanPage, ScanPatch
 from service.scans.upload import UP_AXIS_FIELD, mesh_upload_body, receive_upload
@@ -78,13 +79,16 @@ async def upload_scan(
 
 @router.get("", response_model=ScanPage)
 def list_scans(
+    request: Request,
+    response: Response,
     scans: ScansDep,
     status: ScanStatus | None = None,
     format: Annotated[str | None, Query(pattern="^(" + "|".join(SUPPORTED_FORMATS) + ")$")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Limit = 50,
+    offset: Offset = 0,
 ) -> ScanPage:
     rows, total = scans.page(status=status, fmt=format, limit=limit, offset=offset)
+    link_pages(request, response, limit=limit, offset=offset, total=total, returned=len(rows))
     return ScanPage(items=[ScanOut.of(s) for s in rows], total=total, limit=limit, offset=offset)
 
 
