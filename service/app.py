@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from service import __version__
 from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
+from service.audit import AuditMiddleware
 from service.blobs import BlobStore
 from service.db import make_engine, make_session_factory
 from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
@@ -28,6 +29,7 @@ from service.http_habits import HttpHabitsMiddleware
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.routes import router as jobs_router
 from service.jobs.service import JobService
+from service.keys.routes import audit_router
 from service.keys.routes import router as keys_router
 from service.objects.routes import router as objects_router
 from service.rdf.store import StoreUnavailable, TripleStore
@@ -147,6 +149,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             allow_headers=["Authorization", "Content-Type", "If-Match", "If-None-Match"],
             expose_headers=["ETag", "Link", "Location", "Server-Timing"],
         )
+    app.add_middleware(AuditMiddleware)
     app.add_middleware(ServerTimingMiddleware)
     install_problem_handlers(app)
     app.include_router(scans_router)
@@ -156,6 +159,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
     app.include_router(fabrication_router)
     app.include_router(jobs_router)
     app.include_router(keys_router)
+    app.include_router(audit_router)
     app.include_router(objects_router)
     app.include_router(assignments_router)
     app.include_router(sparql_router)

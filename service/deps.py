@@ -64,7 +64,9 @@ def current_key(request: Request, session: SessionDep) -> ApiKey | None:
     scheme, _, secret = header.partition(" ")
     if scheme.lower() != "bearer" or not secret.strip():
         raise Unauthorized("send the API key as 'Authorization: Bearer <key>'")
-    return KeyService(session).authenticate(secret.strip())
+    key = KeyService(session).authenticate(secret.strip())
+    request.state.audit_key = (key.id, key.role)  # service.audit.AUDIT_KEY
+    return key
 
 
 OptionalKey = Annotated[ApiKey | None, Depends(current_key)]
@@ -94,6 +96,8 @@ FabricationKey = Annotated[
     ApiKey, Depends(require(Permission.fabricate, Permission.write_collection))
 ]
 AdminKey = Annotated[ApiKey, Depends(require(Permission.manage_keys))]
+#: Any valid key, whatever its role (a key asking about itself).
+AnyKey = Annotated[ApiKey, Depends(require(*Permission))]
 
 
 # --- the domain services, built per request from the session and the app's parts --------

@@ -29,3 +29,23 @@ class ApiKey(Base):
     name: Mapped[str] = mapped_column(String(200), default="")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     revoked_at: Mapped[datetime | None]
+    #: after this the key is refused (None: it does not expire)
+    expires_at: Mapped[datetime | None]
+    #: the last time it authenticated a request, to a minute (see KeyService.authenticate)
+    last_used_at: Mapped[datetime | None]
+
+
+class AuditEntry(Base):
+    """One write to the API: who (the key, if any, and its role), what (method, path, the
+    answer's status) and when. Every POST, PUT, PATCH and DELETE is recorded, refused ones
+    too, by :class:`service.audit.AuditMiddleware`."""
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(primary_key=True, autoincrement=True)
+    at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+    key_id: Mapped[str | None] = mapped_column(String(36), index=True)
+    role: Mapped[str | None] = mapped_column(String(16))
+    method: Mapped[str] = mapped_column(String(8))
+    path: Mapped[str] = mapped_column(String(500))
+    status: Mapped[int]

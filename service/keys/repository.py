@@ -2,10 +2,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from service.keys.models import ApiKey
+from service.keys.models import ApiKey, AuditEntry
 
 
 class KeyRepository:
@@ -25,3 +25,16 @@ class KeyRepository:
 
     def list(self) -> Sequence[ApiKey]:
         return self.session.scalars(select(ApiKey).order_by(ApiKey.created_at)).all()
+
+    def audit_page(
+        self, *, key_id: str | None, limit: int, offset: int
+    ) -> tuple[Sequence[AuditEntry], int]:
+        """Audit entries, newest first, and how many there are."""
+        query = select(AuditEntry)
+        if key_id is not None:
+            query = query.where(AuditEntry.key_id == key_id)
+        total = self.session.scalar(select(func.count()).select_from(query.subquery())) or 0
+        rows = self.session.scalars(
+            query.order_by(AuditEntry.id.desc()).limit(limit).offset(offset)
+        ).all()
+        return rows, total

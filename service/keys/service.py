@@ -3,16 +3,19 @@ from __future__ import annotations
 import hashlib
 import secrets
 from collections.abc import Sequence
+from datetime import datetime, timedelta
 from typing import NamedTuple
 
 from sqlalchemy.orm import Session
 
 from service.db import utcnow
 from service.errors import Invalid, NotFound, Unauthorized
-from service.keys.models import ApiKey, Role
+from service.keys.models import ApiKey, AuditEntry, Role
 from service.keys.repository import KeyRepository
 
 KEY_PREFIX = "hk_"
+#: a key's last use is recorded to this resolution
+LAST_USE_RESOLUTION = timedelta(minutes=1)
 
 
 class IssuedKey(NamedTuple):
@@ -29,7 +32,7 @@ class KeyService:
     def __init__(self, session: Session) -> None:
         self.keys = KeyRepository(session)
 
-    def issue(self, role: str, name: str = "") -> IssuedKey:
+    def issue(self, role: str, name: str = "", expires_at: datetime | None = None) -> IssuedKey:
         try:
             role = Role(role).value
         except ValueError:
@@ -39,14 +42,28 @@ class KeyService:
         prefix = secrets.token_hex(4)
         secret = f"{KEY_PREFIX}{prefix}_{secrets.token_urlsafe(32)}"
         key = self.keys.add(
-            ApiKey(prefix=prefix, secret_sha256=hash_secret(secret), role=role, name=name)
+            ApiKey(
+                prefix=prefix,
+                secret_sha256=hash_secret(secret),
+                role=role,
+                name=name,
+                expires_at=expires_at,
+            )  # fmt: skip
         )
         return IssuedKey(key, secret)
 
     def authenticate(self, secret: str) -> ApiKey:
+        """The key, its last use noted (at most once a minute: a write per request would cost
+        every read a commit); 401 when unknown, revoked or expired."""
         key = self.keys.by_secret_hash(hash_secret(secret))
         if key is None or key.revoked_at is not None:
             raise Unauthorized("the API key is unknown or revoked")
+        now = utcnow()
+        if key.expires_at is not None and key.expires_at <= now:
+            raise Unauthorized(f"the API key expired at {key.expires_at.isoformat()}")
+        if key.last_used_at is None or now - key.last_used_at >= LAST_USE_RESOLUTION:
+            key.last_used_at = now
+            self.keys.session.commit()
         return key
 
     def list(self) -> Sequence[ApiKey]:
@@ -59,3 +76,8 @@ class KeyService:
         if key.revoked_at is None:
             key.revoked_at = utcnow()
         return key
+
+    def audit_page(
+        self, *, key_id: str | None, limit: int, offset: int
+    ) -> tuple[Sequence[AuditEntry], int]:
+        return self.keys.audit_page(key_id=key_id, limit=limit, offset=offset)

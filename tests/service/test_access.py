@@ -63,6 +63,8 @@ PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/keys"): Permission.manage_keys,
     ("GET", "/keys"): Permission.manage_keys,
     ("DELETE", "/keys/{key_id}"): Permission.manage_keys,
+    ("GET", "/keys/me"): tuple(Permission),  # any valid key, asking about itself
+    ("GET", "/audit"): Permission.manage_keys,
     ("POST", "/objects"): Permission.write_collection,
     ("POST", "/objects/import"): Permission.write_collection,
     ("POST", "/assignments"): Permission.analyse,
