@@ -13,12 +13,14 @@ Facet = Literal["patterns", "motifs", "style", "kind"]
 #: Bounds of a guess's evidence (a vote of at most this many neighbours and terms).
 MAX_EVIDENCE_NEIGHBOURS = 100
 MAX_EVIDENCE_VOTES = 32
+#: Longer terms are left out of a vote's evidence (a record's slugs have no bound of their own)
+MAX_EVIDENCE_TERM = 500
 
 
 class VoteShare(BaseModel):
     """One term's share of the neighbours' vote."""
 
-    term: str = Field(min_length=1, max_length=64)
+    term: str = Field(min_length=1, max_length=MAX_EVIDENCE_TERM)
     share: float = Field(ge=0.0, le=1.0, description="Rank-weighted share of the vote")
     confidence: float | None = Field(
         default=None,

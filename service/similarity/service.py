@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session
 from service.assignments.models import AttributeAssignment
 from service.assignments.schemas import (
     MAX_EVIDENCE_NEIGHBOURS,
+    MAX_EVIDENCE_TERM,
     MAX_EVIDENCE_VOTES,
     AssignmentIn,
     Evidence,
@@ -451,13 +452,15 @@ class SimilarityService:
                     share=round(share[v.term], 4),
                     confidence=round(v.confidence, 4) if calibrated else None,
                 )
-                for v in votes[:MAX_EVIDENCE_VOTES]
+                for v in [v for v in votes if len(v.term) <= MAX_EVIDENCE_TERM][:MAX_EVIDENCE_VOTES]
             ],
             neighbours=[
                 NeighbourEvidence(
                     scan_id=rows[i].scan_id,
                     distance=round(float(distances[i]), 6),
-                    terms=sorted(set(labels[i]))[:MAX_EVIDENCE_VOTES],
+                    terms=sorted(t for t in set(labels[i]) if len(t) <= MAX_EVIDENCE_TERM)[
+                        :MAX_EVIDENCE_VOTES
+                    ],
                 )
                 for i in voters[:MAX_EVIDENCE_NEIGHBOURS]
                 if np.isfinite(distances[i])

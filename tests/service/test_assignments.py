@@ -135,3 +135,24 @@ def test_evidence_of_a_crowded_vote_is_cut_to_its_bounds() -> None:
     assert len(evidence.votes) == MAX_EVIDENCE_VOTES
     assert [n.scan_id for n in evidence.neighbours] == ["scan-1", "scan-4", "scan-3", "scan-0"]
     assert all(len(n.terms) <= MAX_EVIDENCE_VOTES for n in evidence.neighbours)
+
+
+def test_a_term_too_long_for_the_evidence_is_left_out_not_fatal() -> None:
+    """Record slugs have no length bound of their own: a vote on one must not fail the
+    enrichment (review of issue 17)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from service.assignments.schemas import MAX_EVIDENCE_TERM
+    from service.similarity.service import SimilarityService
+    from workers.geometry.retrieval import vote_labels
+
+    long_term = "a" * (MAX_EVIDENCE_TERM + 1)
+    labels = [[long_term, "fret"], ["fret"]]
+    rows = [SimpleNamespace(scan_id="scan-0"), SimpleNamespace(scan_id="scan-1")]
+    distances = np.array([0.1, 0.2])
+    votes = vote_labels(labels, distances, k=5)
+    evidence = SimilarityService._evidence(votes, votes, labels, rows, distances, "appearance")  # type: ignore[arg-type]
+    assert [v.term for v in evidence.votes] == ["fret"]
+    assert [n.terms for n in evidence.neighbours] == [["fret"], ["fret"]]
