@@ -1,5 +1,5 @@
-"""The audit log (issue 19): every write to the API (``POST``, ``PUT``, ``PATCH``, ``DELETE``),
-refused ones too, with who made it (the key and its role, when one authenticated), what
+"""The audit log (issue 19): every write to the API (``POST``, ``PUT``, ``PATCH``, ``DELETE``;
+not a SPARQL query posted as a form), refused ones too, with who made it (the key and its role, when one authenticated), what
 (method, path, the answer's status) and when; admins read it at ``GET /audit``.
 
 Recorded once the answer has gone out, by this ASGI layer, in its own short transaction, so
@@ -22,6 +22,8 @@ __all__ = ["AUDITED_METHODS", "AUDIT_KEY", "AuditMiddleware"]
 log = logging.getLogger(__name__)
 
 AUDITED_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+#: posted to, but reads: a SPARQL query sent as a form (the endpoint takes no updates)
+READS_BY_POST = frozenset({"/sparql"})
 #: where ``service.deps.current_key`` leaves (key id, role) in the request's state
 AUDIT_KEY = "audit_key"
 _PATH_LENGTH = 500
@@ -32,7 +34,11 @@ class AuditMiddleware:
         self.app = app
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or scope["method"] not in AUDITED_METHODS:
+        if (
+            scope["type"] != "http"
+            or scope["method"] not in AUDITED_METHODS
+            or scope.get("path") in READS_BY_POST
+        ):
             await self.app(scope, receive, send)
             return
         state = scope.setdefault("state", {})

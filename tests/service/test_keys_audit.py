@@ -74,6 +74,7 @@ def test_every_write_is_audited_and_only_admins_read_it(client: TestClient, auth
     client.delete(f"/objects/{made.json()['id']}", headers=_bearer(curator))
     client.post("/objects", json=buck_record())  # refused, recorded too
     client.get("/objects", headers=_bearer(curator))  # a read: not recorded
+    client.post("/sparql", data={"query": "ASK { ?s ?p ?o }"}, headers=_bearer(curator))
     log = client.get("/audit", headers=auth("admin"), params={"key_id": curator["id"]})
     assert log.status_code == 200, log.text
     entries = log.json()["items"]
