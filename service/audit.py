@@ -1,6 +1,7 @@
-"""The audit log (issue 19): every write to the API (``POST``, ``PUT``, ``PATCH``, ``DELETE``;
-not a SPARQL query posted as a form), refused ones too, with who made it (the key and its role, when one authenticated), what
-(method, path, the answer's status) and when; admins read it at ``GET /audit``.
+"""The audit log (issue 19): every write to the API (``POST``, ``PUT``, ``PATCH``,
+``DELETE``; not a SPARQL query posted as a form), refused ones too, with who made it (the key
+and its role, when one authenticated), what (method, path, the answer's status) and when;
+admins read it at ``GET /audit``.
 
 Recorded once the answer has gone out, by this ASGI layer, in its own short transaction, so
 no route has to remember it. A failure to record is logged, not turned into the client's
