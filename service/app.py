@@ -8,6 +8,7 @@ import logging
 import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
@@ -98,6 +99,14 @@ def make_graph_sync(
     return GraphSync(store, sessions, settings.base_iri)
 
 
+#: Every router of the API, in the order they are included.
+ROUTERS = (
+    scans_router, analyses_router, similarity_router, restoration_router, fabrication_router,
+    jobs_router, keys_router, audit_router, objects_router, assignments_router, sparql_router,
+    vocabulary_router,
+)  # fmt: skip
+
+
 def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> FastAPI:
     settings = settings or get_settings()
 
@@ -152,18 +161,8 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
     app.add_middleware(AuditMiddleware)
     app.add_middleware(ServerTimingMiddleware)
     install_problem_handlers(app)
-    app.include_router(scans_router)
-    app.include_router(analyses_router)
-    app.include_router(similarity_router)
-    app.include_router(restoration_router)
-    app.include_router(fabrication_router)
-    app.include_router(jobs_router)
-    app.include_router(keys_router)
-    app.include_router(audit_router)
-    app.include_router(objects_router)
-    app.include_router(assignments_router)
-    app.include_router(sparql_router)
-    app.include_router(vocabulary_router)
+    for router in ROUTERS:
+        app.include_router(router)
 
     @app.get("/health", tags=["health"])
     def health() -> JSONResponse:
@@ -250,7 +249,44 @@ def _add_problem_schema(app: FastAPI) -> None:
                     answer["description"] = "The request is not valid (a problem document)"
         for unused in ("HTTPValidationError", "ValidationError"):
             components["schemas"].pop(unused, None)
+        _document_common_refusals(app, schema, problem)
         app.openapi_schema = schema
         return schema
 
     app.openapi = openapi  # type: ignore[method-assign]
+
+
+def _uses(dependant: Any, call: Any) -> bool:
+    return any(d.call is call or _uses(d, call) for d in dependant.dependencies)
+
+
+def _document_common_refusals(
+    app: FastAPI, schema: dict[str, Any], problem: dict[str, Any]
+) -> None:
+    """The refusals every route of a kind can give, in its OpenAPI entry: a 400 where a body
+    is read (a body that is not JSON), a 401 and 403 where an API key is read (a bad key, a
+    key of the wrong role), so a client generated from the schema expects them."""
+    from fastapi.routing import APIRoute
+
+    from service.deps import current_key
+
+    routes = [route for router in ROUTERS for route in router.routes]
+    keyed = {
+        (route.path, method.lower())
+        for route in routes
+        if isinstance(route, APIRoute) and _uses(route.dependant, current_key)
+        for method in route.methods or ()
+    }
+    reasons = {
+        "400": "The body could not be parsed (a problem document)",
+        "401": "No valid API key (a problem document)",
+        "403": "The key's role may not do this (a problem document)",
+    }
+    for path, operations in schema.get("paths", {}).items():
+        for method, operation in operations.items():
+            answers = operation.setdefault("responses", {})
+            codes = (["400"] if "requestBody" in operation else []) + (
+                ["401", "403"] if (path, method) in keyed else []
+            )
+            for code in codes:
+                answers.setdefault(code, {"description": reasons[code], "content": problem})

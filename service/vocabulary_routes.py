@@ -18,7 +18,11 @@ def get_vocabulary() -> dict[str, dict[str, str]]:
     return {scheme: concepts_in(scheme) for scheme in SCHEMES}
 
 
-@router.get("/context.jsonld", response_class=JSONResponse)
+@router.get(
+    "/context.jsonld",
+    response_class=JSONResponse,
+    responses={200: {"content": {"application/ld+json": {}}, "description": "The context"}},
+)
 def get_jsonld_context() -> JSONResponse:
     """The JSON-LD context the compacted records refer to (Linked Art's names where Linked
     Art means the same CRM term)."""

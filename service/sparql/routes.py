@@ -45,7 +45,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 
-from service.errors import problem_responses
+from service.errors import Unauthorized, problem_responses
 from service.rdf.store import AsyncTripleStore, TripleStore
 from service.sparql.answer import _answer
 from service.sparql.formats import GRAPH_TYPES, RESULT_SET_TYPES, ROW_LIMIT_HEADER, TRUNCATED_HEADER
@@ -84,7 +84,8 @@ _ANSWER_TYPES = {
             },
         },
     },
-    **problem_responses(*SPARQL_ERRORS),
+    # a key is optional; one that is sent must be valid (service.sparql.answer)
+    **problem_responses(*SPARQL_ERRORS, Unauthorized),
 }
 _DATASET_PARAMETERS: list[dict[str, Any]] = [
     {
