@@ -14,7 +14,6 @@ from tests.support.graphs import graph_counts
 from tests.support.serve import Serve, wait_for
 
 LIMIT = 4
-BASE_IRI = "http://127.0.0.1:8000/"  # the default
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +57,8 @@ def test_every_demo_graph_is_in_the_store_whole(
     assert code == 0, capsys.readouterr().err
     wait_for(lambda: _analysed(serve), timeout=300, interval=1, what="the demo's analyses")
     wait_for(lambda: _outbox_empty(serve), timeout=120, interval=1, what="an empty outbox")
-    counts = graph_counts(serve.url, BASE_IRI)
+    # HERITAGE_BASE_IRI unset: the IRIs name the server's own host and port
+    counts = graph_counts(serve.url, f"{serve.url}/")
     assert {c.kind for c in counts} == {"object", "scan"}
     assert len(counts) == 2 * LIMIT
     for count in counts:
