@@ -105,6 +105,31 @@ def _finish(
     return from_manifold(kernel, name, info)
 
 
+def _open_between(
+    vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, start: float, end: float
+) -> bool:
+    """Whether the surface has a boundary strictly between the two planes: the cheap test
+    that turns an open scan away before the clip and clean-up a closed slab needs (0.2 s on
+    a 100,000-face motif). Coincident vertices are merged first, as the clean-up would."""
+    rows = np.ascontiguousarray(vertices, dtype=np.float64)
+    # a row's 24 bytes as one key: np.unique(axis=0) sorts column by column, 10x slower
+    _, first, merged = np.unique(
+        rows.view(np.dtype((np.void, 24))).ravel(), return_index=True, return_inverse=True
+    )
+    points = rows[first]
+    f = merged.reshape(-1)[faces]
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    keys, counts = np.unique(edges[:, 0] * len(points) + edges[:, 1], return_counts=True)
+    once = keys[counts == 1]
+    rims = np.unique(np.concatenate([once // len(points), once % len(points)]))
+    if len(rims) == 0:
+        return False
+    position = points[rims] @ axis
+    tolerance = _ON_PLANE_RELATIVE * float(np.abs(vertices).max() + np.ptp(vertices, axis=0).max())
+    return bool(((position > start + 10 * tolerance) & (position < end - 10 * tolerance)).any())
+
+
 def capped_slab(
     vertices: np.ndarray, faces: np.ndarray, *, axis: np.ndarray, between: tuple[float, float],
     mm_per_unit: float = 1.0, name: str = "motif",
@@ -121,6 +146,8 @@ def capped_slab(
     axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     start, end = float(between[0]), float(between[1])
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+    if _open_between(v, f, axis, start, end):
+        return None  # a scan's open edge runs between the planes: not a closed model's slab
     v, f = clip_between(v, f, axis, (start, end))
     mesh = trimesh.Trimesh(v, f, process=True)
     mesh.update_faces(mesh.nondegenerate_faces())
