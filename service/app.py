@@ -239,17 +239,9 @@ def _add_problem_schema(app: FastAPI) -> None:
             "apiKey": {"type": "http", "scheme": "bearer", "description": "An API key"}
         }
         schema["security"] = [{"apiKey": []}, {}]
-        # a validation error is answered as the problem document it is (service.errors)
-        problem = {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
-        for operations in schema.get("paths", {}).values():
-            for operation in operations.values():
-                answer = operation.get("responses", {}).get("422")
-                if answer is not None:
-                    answer["content"] = problem
-                    answer["description"] = "The request is not valid (a problem document)"
-        for unused in ("HTTPValidationError", "ValidationError"):
+        _document_problems(schema)
+        for unused in ("HTTPValidationError", "ValidationError"):  # replaced by Problem
             components["schemas"].pop(unused, None)
-        _document_common_refusals(app, schema, problem)
         app.openapi_schema = schema
         return schema
 
@@ -260,23 +252,24 @@ def _uses(dependant: Any, call: Any) -> bool:
     return any(d.call is call or _uses(d, call) for d in dependant.dependencies)
 
 
-def _document_common_refusals(
-    app: FastAPI, schema: dict[str, Any], problem: dict[str, Any]
-) -> None:
-    """The refusals every route of a kind can give, in its OpenAPI entry: a 400 where a body
-    is read (a body that is not JSON), a 401 and 403 where an API key is read (a bad key, a
-    key of the wrong role), so a client generated from the schema expects them."""
+def _document_problems(schema: dict[str, Any]) -> None:
+    """The refusals as the problem documents they are (service.errors), in each operation's
+    OpenAPI entry: its 422 (FastAPI describes a validation error of its own shape), and the
+    refusals every route of a kind can give, so a client generated from the schema expects
+    them: a 400 where a body is read (a body that is not JSON), a 401 and 403 where an API key
+    is read (a bad key, a key of the wrong role)."""
     from fastapi.routing import APIRoute
 
     from service.deps import current_key
 
-    routes = [route for router in ROUTERS for route in router.routes]
     keyed = {
         (route.path, method.lower())
-        for route in routes
+        for router in ROUTERS
+        for route in router.routes
         if isinstance(route, APIRoute) and _uses(route.dependant, current_key)
         for method in route.methods or ()
     }
+    problem = {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
     reasons = {
         "400": "The body could not be parsed (a problem document)",
         "401": "No valid API key (a problem document)",
@@ -285,6 +278,9 @@ def _document_common_refusals(
     for path, operations in schema.get("paths", {}).items():
         for method, operation in operations.items():
             answers = operation.setdefault("responses", {})
+            if "422" in answers:
+                answers["422"]["content"] = problem
+                answers["422"]["description"] = "The request is not valid (a problem document)"
             codes = (["400"] if "requestBody" in operation else []) + (
                 ["401", "403"] if (path, method) in keyed else []
             )

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from service.analyses.service import AnalysisService
 from service.assignments.service import AssignmentService
+from service.audit import AUDIT_KEY
 from service.blobs import BlobStore
 from service.errors import Forbidden, Unauthorized
 from service.fabrication.service import FabricationService
@@ -65,7 +66,7 @@ def current_key(request: Request, session: SessionDep) -> ApiKey | None:
     if scheme.lower() != "bearer" or not secret.strip():
         raise Unauthorized("send the API key as 'Authorization: Bearer <key>'")
     key = KeyService(session).authenticate(secret.strip())
-    request.state.audit_key = (key.id, key.role)  # service.audit.AUDIT_KEY
+    setattr(request.state, AUDIT_KEY, (key.id, key.role))  # who, for the audit log
     return key
 
 

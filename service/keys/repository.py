@@ -2,9 +2,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from service.db import fetch_page
 from service.keys.models import ApiKey, AuditEntry
 
 
@@ -33,8 +34,4 @@ class KeyRepository:
         query = select(AuditEntry)
         if key_id is not None:
             query = query.where(AuditEntry.key_id == key_id)
-        total = self.session.scalar(select(func.count()).select_from(query.subquery())) or 0
-        rows = self.session.scalars(
-            query.order_by(AuditEntry.id.desc()).limit(limit).offset(offset)
-        ).all()
-        return rows, total
+        return fetch_page(self.session, query, AuditEntry.id.desc(), limit=limit, offset=offset)

@@ -48,7 +48,7 @@ class KeyService:
                 role=role,
                 name=name,
                 expires_at=expires_at,
-            )  # fmt: skip
+            )
         )
         return IssuedKey(key, secret)
 

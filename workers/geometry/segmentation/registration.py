@@ -118,7 +118,7 @@ class _Registration:
         return cls(points, smoothed_normals(points, normals), cap, seed)
 
     def sample(self, direction: np.ndarray, budget: int) -> np.ndarray:
-        """Up to ``budget`` vertex indices whose normal has an axial component."""
+        """Up to ``budget`` point indices whose normal has an axial component."""
         index = np.flatnonzero(np.abs(self.normals @ direction) > _INFORMATIVE_SINE)
         if len(index) > budget:
             rng = np.random.default_rng(self.seed)
