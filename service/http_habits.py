@@ -26,10 +26,10 @@ SECURITY_HEADERS: tuple[tuple[bytes, bytes], ...] = (
     (b"x-frame-options", b"DENY"),
     (b"referrer-policy", b"no-referrer"),
 )
-# what a 304 keeps of the 200's headers (RFC 9110 §15.4.5), besides the security headers
+# what a 304 keeps of the 200's headers (RFC 9110 §15.4.5), the security headers too
 _NOT_MODIFIED_KEEP = {
     b"etag", b"cache-control", b"content-location", b"date", b"expires", b"vary",
-    b"last-modified", b"server-timing", b"link",
+    b"last-modified", b"server-timing", b"link", *(name for name, _ in SECURITY_HEADERS),
 }  # fmt: skip
 
 
@@ -68,8 +68,7 @@ class HttpHabitsMiddleware:
                 etag = next((v.decode("latin-1") for n, v in headers if n.lower() == b"etag"), None)
                 fresh = conditional is not None and etag is not None and _matches(conditional, etag)
                 if message["status"] == 200 and fresh:
-                    kept = {h[0] for h in SECURITY_HEADERS} | _NOT_MODIFIED_KEEP
-                    headers = [(n, v) for n, v in headers if n.lower() in kept]
+                    headers = [(n, v) for n, v in headers if n.lower() in _NOT_MODIFIED_KEEP]
                     message = {**message, "status": 304, "headers": headers}
                     state["drop_body"] = True
                 else:

@@ -4,7 +4,8 @@ right about c of the time (issue 17).
 The raw vote share of :func:`workers.geometry.retrieval.vote_labels` is not calibrated: on the
 labelled set a share of 0.5–0.7 was right 60–80 % of the time and a share of 0.8 or more
 always (expected calibration error 0.085). A logistic map over four features of the vote
-brings it to about 0.03 on that set (leave one out) and on a set nothing was tuned on:
+brings it to 0.039 on that set (leave one out) and to 0.030 for scans nothing was tuned on
+queried against it (0.076 when the whole collection is another; docs/retrieval.md):
 
 * the term's **share** of the vote;
 * its **margin** over the best other term of the same facet (negative for a term that is not

@@ -29,7 +29,7 @@ _POUR_FACE_OFFSET_MM = 0.05
 
 #: The crest of a relief: its vertices within this share of its depth from the top.
 _CREST_SHARE = 0.02
-#: Keys: cones at the block's four corners, their base radius this share of the wall; they
+#: Keys: cones in the side walls, two a side, their base radius this share of the wall; they
 #: sink this far (mm) into the half they stand on, so the union is not coplanar.
 _KEY_SHARE, _KEY_SINK_MM = 0.3, 0.5
 
@@ -40,9 +40,8 @@ def _check_positive(**values: float) -> None:
             raise ValueError(f"{key} must be positive, not {value}")
 
 
-def _negative(master: Solid, wall_mm: float) -> tuple[Manifold, float, Manifold]:
-    """The block around ``master`` (on its back) minus the master, the cavity's volume, and
-    the master as the kernel's solid."""
+def _negative(master: Solid, wall_mm: float) -> tuple[Manifold, float]:
+    """The block around ``master`` (on its back) minus the master, and the cavity's volume."""
     _check_positive(wall_mm=wall_mm)
     import manifold3d
 
@@ -57,12 +56,11 @@ def _negative(master: Solid, wall_mm: float) -> tuple[Manifold, float, Manifold]
             float(high[2] + wall_mm - _POUR_FACE_OFFSET_MM),
         )
     ).translate((float(low[0] - wall_mm), float(low[1] - wall_mm), _POUR_FACE_OFFSET_MM))
-    solid = to_manifold(master)
-    negative = block - solid
+    negative = block - to_manifold(master)
     cavity = block.volume() - negative.volume()
     if cavity <= 0:
         raise Unprintable("the master leaves no cavity in the mould")
-    return negative, cavity, solid
+    return negative, cavity
 
 
 def casting_mould(master: Solid, *, wall_mm: float = 10.0, name: str = "mould") -> Solid:
@@ -105,7 +103,7 @@ def casting_mould(master: Solid, *, wall_mm: float = 10.0, name: str = "mould") 
     .. [2] Manifold (E. Lalish et al., the manifold3d library): the Boolean difference of
        the block and the master.
     """
-    negative, cavity, _ = _negative(master, wall_mm)
+    negative, cavity = _negative(master, wall_mm)
     # turn it over (half a turn about X), so the cavity opens upwards, then rest it on Z = 0
     negative = negative.rotate((180.0, 0.0, 0.0))
     box = negative.bounding_box()
@@ -230,7 +228,7 @@ def two_part_mould(
     """
     import manifold3d
 
-    negative, cavity, _ = _negative(master, wall_mm)
+    negative, cavity = _negative(master, wall_mm)
     low, high = master.bounds
     crest = master.vertices[:, 2] >= high[2] - _CREST_SHARE * (high[2] - low[2])
     parting = float(np.median(master.vertices[crest, 1]))
