@@ -30,10 +30,12 @@ __all__ = [
     "Maker",
     "ObjectRecord",
     "PartialDate",
+    "Rights",
     "ScanLink",
     "Slug",
     "earliest_day",
     "latest_day",
+    "withheld_for",
 ]
 
 SLUG_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
@@ -155,6 +157,53 @@ class DateRange(_Strict):
         return self
 
 
+#: Licences and rights statements a record may name: rightsstatements.org's statements and
+#: Creative Commons' licences and public-domain tools, by their canonical IRIs.
+LICENCE_PATTERN = re.compile(
+    r"^(?:http://rightsstatements\.org/vocab/[A-Za-z-]+/1\.0/"
+    r"|https?://creativecommons\.org/(?:licenses/[a-z-]+/\d\.\d(?:/[a-z]{2})?"
+    r"|publicdomain/(?:zero/1\.0|mark/1\.0))/)$"
+)
+
+
+def _check_licence(value: str) -> str:
+    if not LICENCE_PATTERN.match(value):
+        raise ValueError(
+            f"{value!r} is not a rightsstatements.org statement or a Creative Commons licence "
+            "IRI, e.g. http://rightsstatements.org/vocab/InC/1.0/ or "
+            "https://creativecommons.org/licenses/by/4.0/"
+        )
+    return value
+
+
+Licence = Annotated[str, StringConstraints(strip_whitespace=True), AfterValidator(_check_licence)]
+
+
+class Rights(_Strict):
+    """Under what terms something may be used: a licence or rights statement (its IRI), who
+    holds the rights, and the credit line to print beside it."""
+
+    licence: Licence
+    holder: Text | None = None
+    credit_line: Text | None = None
+
+
+Visibility = Literal["public", "restricted", "private"]
+#: Fields a record may withhold from viewers below a level (the rest always show).
+WithholdableField = Literal[
+    "description",
+    "historical_marks",
+    "maker",
+    "designer",
+    "production_date",
+    "storage_location",
+    "installation_locations",
+    "made_from",
+    "scans",
+    "rights",
+]
+
+
 class ScanLink(_Strict):
     """A scan (by scan id) that digitised this object, with the device and date if known."""
 
@@ -198,8 +247,43 @@ class ObjectRecord(_Strict):
     installation_locations: TextSet = []
     made_from: Text | None = None
     scans: Annotated[list[ScanLink], AfterValidator(_scans_by_id)] = []
+    rights: Rights | None = None
+    #: who may see the record: anyone, any key, or curators; until ``embargo_until``, when it
+    #: becomes public (an embargo without a visibility means private until then)
+    visibility: Visibility = "public"
+    embargo_until: date | None = None
+    #: fields shown only to viewers of this level or above, e.g. a storage location
+    field_visibility: dict[WithholdableField, Literal["restricted", "private"]] = {}
+
+    @model_validator(mode="before")
+    @classmethod
+    def _embargo_means_private(cls, data: object) -> object:
+        if isinstance(data, dict) and data.get("embargo_until") and "visibility" not in data:
+            return {**data, "visibility": "private"}
+        return data
+
+    @model_validator(mode="after")
+    def _embargo_needs_a_closed_record(self) -> ObjectRecord:
+        if self.embargo_until is not None and self.visibility == "public":
+            raise ValueError("an embargo needs visibility 'restricted' or 'private' until then")
+        return self
 
     @property
     def accession_id(self) -> str | None:
         """The value of the first identifier of type ``accession``, if there is one."""
         return next((i.value for i in self.identifiers if i.type == "accession"), None)
+
+
+_FIELD_LEVEL = {"restricted": 1, "private": 2}
+
+
+def withheld_for(record: ObjectRecord, level: int) -> ObjectRecord:
+    """The record as a viewer of ``level`` (0 anyone, 1 any key, 2 curators) sees it: the
+    fields it withholds from that level left out, and which fields it withholds with them."""
+    hidden = {f for f, needs in record.field_visibility.items() if _FIELD_LEVEL[needs] > level}
+    if level >= max(_FIELD_LEVEL.values()):
+        return record
+    empty: dict[str, object] = {
+        f: ObjectRecord.model_fields[f].get_default(call_default_factory=True) for f in hidden
+    }
+    return record.model_copy(update={**empty, "field_visibility": {}})

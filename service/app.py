@@ -17,6 +17,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
+from service.access.levels import AUDIENCES, PUBLIC, RESTRICTED
 from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
 from service.audit import AuditMiddleware
@@ -33,6 +34,7 @@ from service.jobs.service import JobService
 from service.keys.routes import audit_router
 from service.keys.routes import router as keys_router
 from service.objects.routes import router as objects_router
+from service.rdf.endpoints import DATASETS_PATH, UNIX_SCHEME
 from service.rdf.store import StoreUnavailable, TripleStore
 from service.restoration.routes import router as restoration_router
 from service.scans.routes import router as scans_router
@@ -82,11 +84,30 @@ class JobSweeper(threading.Thread):
 
 
 def make_triple_store(settings: Settings) -> TripleStore:
+    """The store's whole-collection dataset (what curators query; every graph in full)."""
     if not settings.sparql_url:
         raise RuntimeError("HERITAGE_SPARQL_URL is not set (heritage serve starts its own store)")
-    if settings.sparql_url.startswith("fuseki+"):
-        return TripleStore.for_fuseki(settings.sparql_url.removeprefix("fuseki+"))
-    return TripleStore.for_oxigraph(settings.sparql_url)
+    return _store_at(settings.sparql_url)
+
+
+def _store_at(url: str) -> TripleStore:
+    if url.startswith("fuseki+"):
+        return TripleStore.for_fuseki(url.removeprefix("fuseki+"))
+    return TripleStore.for_oxigraph(url)
+
+
+def audience_urls(settings: Settings) -> dict[int, str]:
+    """The addresses of the datasets below the whole collection's, by level: as configured,
+    else, for the embedded store (a socket), the datasets it holds beside its main one."""
+    urls = {RESTRICTED: settings.sparql_restricted_url, PUBLIC: settings.sparql_public_url}
+    if settings.sparql_url.startswith(UNIX_SCHEME):
+        base = settings.sparql_url
+        urls = {lvl: url or f"{base}{DATASETS_PATH}/{AUDIENCES[lvl]}" for lvl, url in urls.items()}
+    return {level: url for level, url in urls.items() if url}
+
+
+def make_audience_stores(settings: Settings) -> dict[int, TripleStore]:
+    return {level: _store_at(url) for level, url in audience_urls(settings).items()}
 
 
 def make_graph_sync(
@@ -96,7 +117,7 @@ def make_graph_sync(
 ) -> GraphSync:
     store = store or make_triple_store(settings)
     sessions = sessions or make_session_factory(make_engine(settings.database_url))
-    return GraphSync(store, sessions, settings.base_iri)
+    return GraphSync(store, sessions, settings.base_iri, make_audience_stores(settings))
 
 
 #: Every router of the API, in the order they are included.
@@ -125,6 +146,8 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         app.state.graph_sync = make_graph_sync(
             settings, app.state.triple_store, app.state.session_factory
         )
+        # /sparql answers each caller from the dataset of their level (docs/access.md)
+        app.state.sparql_datasets = app.state.graph_sync.datasets
         try:
             app.state.graph_sync.publish_vocabulary()
         except StoreUnavailable:

@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 AUDITED_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 #: posted to, but reads: a SPARQL query sent as a form (the endpoint takes no updates)
 READS_BY_POST = frozenset({"/sparql"})
-#: where ``service.deps.current_key`` leaves (key id, role) in the request's state
+#: where ``service.deps.authenticate`` leaves (key id, role) in the request's state
 AUDIT_KEY = "audit_key"
 _PATH_LENGTH = 500
 

@@ -38,6 +38,7 @@ def served_base_iri(host: str, port: int) -> str:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from service.access.levels import AUDIENCES
     from service.app import create_app
     from service.migrate import upgrade
     from service.rdf.embedded import EmbeddedStoreProcess
@@ -60,6 +61,8 @@ def _serve(args: argparse.Namespace) -> int:
             # work); the store's own is the backstop for other clients
             timeout_seconds=settings.sparql_timeout_seconds + STORE_DEADLINE_SLACK_SECONDS,
             union_default_graph=True,  # researchers query the whole collection by default
+            # the collection as anyone and as any key may see it (service.app.audience_urls)
+            datasets=tuple(AUDIENCES.values()),
         )
         triple_store.start()
         settings = settings.model_copy(update={"sparql_url": triple_store.url})

@@ -8,6 +8,8 @@ from typing import Annotated
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
+from service.access.gate import set_viewer
+from service.access.levels import ANONYMOUS, Viewer
 from service.analyses.service import AnalysisService
 from service.assignments.service import AssignmentService
 from service.audit import AUDIT_KEY
@@ -45,19 +47,20 @@ def _session(request: Request) -> Iterator[Session]:
     session: Session = request.app.state.session_factory()
     push_after_commit(session, request.app.state.graph_sync)  # graphs reach the store at once
     try:
+        # Every read through this session shows only what the caller may see
+        # (service.access.gate), whether or not the route itself asks for a key.
+        set_viewer(session, ANONYMOUS)
+        key = authenticate(request, session)
+        if key is not None:
+            set_viewer(session, Viewer.of_role(key.role, key.id))
+        request.state.api_key = key
         yield session
     finally:
         session.rollback()
         session.close()
 
 
-SettingsDep = Annotated[Settings, Depends(_settings)]
-BlobsDep = Annotated[BlobStore, Depends(_blobs)]
-DispatcherDep = Annotated[JobDispatcher, Depends(_dispatcher)]
-SessionDep = Annotated[Session, Depends(_session)]
-
-
-def current_key(request: Request, session: SessionDep) -> ApiKey | None:
+def authenticate(request: Request, session: Session) -> ApiKey | None:
     """The caller's key, ``None`` without an Authorization header; 401 for a bad one."""
     header = request.headers.get("authorization")
     if header is None:
@@ -67,6 +70,18 @@ def current_key(request: Request, session: SessionDep) -> ApiKey | None:
         raise Unauthorized("send the API key as 'Authorization: Bearer <key>'")
     key = KeyService(session).authenticate(secret.strip())
     setattr(request.state, AUDIT_KEY, (key.id, key.role))  # who, for the audit log
+    return key
+
+
+SettingsDep = Annotated[Settings, Depends(_settings)]
+BlobsDep = Annotated[BlobStore, Depends(_blobs)]
+DispatcherDep = Annotated[JobDispatcher, Depends(_dispatcher)]
+SessionDep = Annotated[Session, Depends(_session)]
+
+
+def current_key(request: Request, session: SessionDep) -> ApiKey | None:
+    """The caller's key (checked when the session was opened), ``None`` without one."""
+    key: ApiKey | None = request.state.api_key
     return key
 
 

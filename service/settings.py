@@ -64,6 +64,17 @@ class Settings(BaseSettings):
         "unix:/path/to/socket; empty: `heritage serve` starts its embedded store (Oxigraph's "
         "engine on a private Unix socket) with its data under data/oxigraph",
     )
+    sparql_restricted_url: str = Field(
+        default="",
+        description="The dataset signed-in roles query (the collection without private "
+        "records), addressed as sparql_url; empty: the embedded store's, else none (those "
+        "queries are refused with a 503)",
+    )
+    sparql_public_url: str = Field(
+        default="",
+        description="The dataset anonymous queries see (public records only), as "
+        "sparql_restricted_url",
+    )
     sparql_timeout_seconds: float = Field(default=10.0, gt=0)
     sparql_max_rows: int = Field(default=10_000, ge=0, description="0: no limit")
     sparql_max_result_bytes: int = Field(default=64 * 1024**2, ge=1024)

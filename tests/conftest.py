@@ -17,13 +17,14 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
-from service.app import create_app, make_triple_store
+from service.app import create_app, make_audience_stores, make_triple_store
 from service.db import Base, make_engine
 from service.keys.models import Role
 from service.keys.service import KeyService
@@ -85,15 +86,23 @@ def stack(
     data_dir = tmp_path_factory.mktemp(f"data-{request.param}")
     # the embedded stack runs the store `heritage serve` embeds; the scaled one stands for
     # docker-compose, where Oxigraph's own server holds the data
-    store_kind: type[StoreChild] = (
-        EmbeddedStoreProcess if request.param == "embedded" else OxigraphProcess
-    )
-    triple_store = store_kind(data_dir / "oxigraph", timeout_seconds=15, union_default_graph=True)
-    triple_store.start()
-    request.addfinalizer(triple_store.stop)
+    options: dict[str, Any] = {"timeout_seconds": 15, "union_default_graph": True}
+    audiences: dict[str, StoreChild] = {}
+    if request.param == "embedded":  # one server holds the audiences' datasets beside its own
+        triple_store: StoreChild = EmbeddedStoreProcess(
+            data_dir / "oxigraph", datasets=("public", "restricted"), **options
+        )
+    else:  # one `oxigraph serve` per dataset, as docker-compose runs them
+        triple_store = OxigraphProcess(data_dir / "oxigraph", **options)
+        for name in ("public", "restricted"):
+            audiences[name] = OxigraphProcess(data_dir / f"oxigraph-{name}", **options)
+    for server in (triple_store, *audiences.values()):
+        server.start()
+        request.addfinalizer(server.stop)
     env = {
         "HERITAGE_DATA_DIR": str(data_dir),
         "HERITAGE_SPARQL_URL": triple_store.url,
+        **{f"HERITAGE_SPARQL_{name.upper()}_URL": s.url for name, s in audiences.items()},
         # tests that want an analysis ask for one (POST /scans/{id}/analyses); the automatic
         # one after ingest is tested against `heritage serve` with its defaults
         "HERITAGE_ANALYSIS_ON_INGEST": "false",
@@ -122,9 +131,12 @@ def settings(stack: Stack) -> Iterator[Settings]:
             conn.execute(table.delete())
     engine.dispose()
     shutil.rmtree(stack.settings.blob_root / "sha256", ignore_errors=True)
-    store = make_triple_store(stack.settings)
-    store.update("DROP SILENT ALL")
-    store.close()
+    for store in (
+        make_triple_store(stack.settings),
+        *make_audience_stores(stack.settings).values(),
+    ):
+        store.update("DROP SILENT ALL")
+        store.close()
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ from typing import Any
 from sqlalchemy import ForeignKey, String
 from sqlalchemy.orm import Mapped, mapped_column
 
+from service.access.gate import Gated
 from service.db import Base, utcnow
 
 
@@ -17,7 +18,7 @@ class ReviewStatus(StrEnum):
     rejected = "rejected"
 
 
-class AttributeAssignment(Base):
+class AttributeAssignment(Gated, Base):
     """A machine's guess about an object or a scan (an E13 Attribute Assignment): never a
     fact until a curator accepts it."""
 

@@ -58,7 +58,8 @@ def list_assignments(
         status=status, object_id=object_id, scan_id=scan_id, limit=limit, offset=offset
     )
     link_pages(request, response, limit=limit, offset=offset, total=None, returned=len(rows))
-    return [AssignmentOut.of(a, base=settings.base_iri) for a in rows]
+    unseen = assignments.unseen_scans()
+    return [AssignmentOut.of(a, base=settings.base_iri, unseen=unseen) for a in rows]
 
 
 @router.post("/{assignment_id}/accept", response_model=AssignmentOut, responses=WRITE_ERRORS)

@@ -64,7 +64,7 @@ class EvidenceOut(Evidence):
     neighbours: list[NeighbourEvidenceOut] = Field(default_factory=list)  # type: ignore[assignment]
 
     @classmethod
-    def of(cls, stored: dict | None) -> EvidenceOut:
+    def of(cls, stored: dict | None, unseen: frozenset[str] = frozenset()) -> EvidenceOut:
         evidence = Evidence.model_validate(stored or {})
         return cls(
             votes=evidence.votes,
@@ -77,6 +77,7 @@ class EvidenceOut(Evidence):
                     scan=f"/scans/{n.scan_id}",
                 )
                 for n in evidence.neighbours
+                if n.scan_id not in unseen
             ],
         )
 
@@ -118,7 +119,10 @@ class AssignmentOut(BaseModel):
     reviewed_at: datetime | None
 
     @classmethod
-    def of(cls, a: AttributeAssignment, *, base: str) -> AssignmentOut:
+    def of(
+        cls, a: AttributeAssignment, *, base: str, unseen: frozenset[str] = frozenset()
+    ) -> AssignmentOut:
+        """``unseen``: scans the viewer may not see, left out of the neighbours."""
         return cls(
             id=a.id,
             iri=str(assignment_iri(base, a.id)),
@@ -128,8 +132,8 @@ class AssignmentOut(BaseModel):
             term=a.term,
             confidence=a.confidence,
             method=a.method,
-            neighbours=list(a.neighbours),
-            evidence=EvidenceOut.of(a.evidence),
+            neighbours=[n for n in a.neighbours if n not in unseen],
+            evidence=EvidenceOut.of(a.evidence, unseen),
             status=ReviewStatus(a.status),
             created_at=a.created_at,
             reviewed_at=a.reviewed_at,

@@ -9,6 +9,7 @@ from sqlalchemy.orm import Session
 
 from ontology.records import ObjectRecord
 from ontology.vocabulary import concept
+from service.access.gate import hidden_ids
 from service.assignments.models import AttributeAssignment, ReviewStatus
 from service.assignments.repository import AssignmentRepository
 from service.assignments.schemas import AssignmentIn
@@ -18,6 +19,7 @@ from service.graphs.kinds import ASSIGNMENT
 from service.graphs.repository import OutboxRepository
 from service.objects.repository import ObjectRepository
 from service.objects.service import ObjectService  # the record write path
+from service.scans.models import Scan
 
 SCHEME_OF_FACET = {
     "patterns": "patterns",
@@ -37,6 +39,10 @@ class AssignmentService:
         self.base = base_iri
         self.assignments = AssignmentRepository(session)
         self.outbox = OutboxRepository(session)
+
+    def unseen_scans(self) -> frozenset[str]:
+        """Scans the session's viewer may not see: left out of every guess's evidence."""
+        return hidden_ids(self.session, Scan)
 
     def get(self, assignment_id: str) -> AttributeAssignment:
         found = self.assignments.get(assignment_id)

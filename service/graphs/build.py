@@ -1,7 +1,10 @@
 """The graph each subject should have in the store now, built from the current rows: an
-object's record, a scan with the files derived from it, a machine guess."""
+object's record, a scan with the files derived from it, a machine guess; each as an audience
+of a given level may see it (its dataset in the store: docs/access.md)."""
 
 from __future__ import annotations
+
+from datetime import datetime
 
 from rdflib import Graph
 from sqlalchemy import select
@@ -17,9 +20,12 @@ from ontology.mapping import (
     scan_iri,
 )
 from ontology.namespaces import HER
-from ontology.records import ObjectRecord
+from ontology.records import ObjectRecord, withheld_for
 from service import __version__
+from service.access.gate import visible
+from service.access.levels import PRIVATE
 from service.assignments.models import AttributeAssignment
+from service.db import utcnow
 from service.graphs.kinds import ASSIGNMENT, OBJECT
 from service.jobs.models import Job, JobFile
 from service.objects.models import HeritageObject
@@ -28,7 +34,10 @@ from service.scans.models import Scan
 __all__ = ["assignment_graph", "build_graph", "derived_file_graph"]
 
 
-def assignment_graph(base: str, a: AttributeAssignment) -> Graph:
+def assignment_graph(
+    base: str, a: AttributeAssignment, unseen: frozenset[str] = frozenset()
+) -> Graph:
+    """``unseen``: scans the audience may not see, left out of the neighbours."""
     target = object_iri(base, a.object_id) if a.object_id else scan_iri(base, str(a.scan_id))
     return attribute_assignment_graph(
         base=base,
@@ -41,23 +50,38 @@ def assignment_graph(base: str, a: AttributeAssignment) -> Graph:
         method=a.method,
         software_version=__version__,
         when=a.created_at,
-        neighbours=[scan_iri(base, s) for s in a.neighbours],
+        neighbours=[scan_iri(base, s) for s in a.neighbours if s not in unseen],
         status=a.status,  # type: ignore[arg-type]
     )
 
 
-def build_graph(session: Session, base: str, subject_kind: str, subject_id: str) -> Graph | None:
-    """The graph the store should hold for the subject now; None when the subject is gone."""
+def build_graph(
+    session: Session, base: str, subject_kind: str, subject_id: str, level: int = PRIVATE
+) -> Graph | None:
+    """The graph the store's dataset for ``level`` (0 anyone, 1 any key, 2 curators) should
+    hold for the subject now; None when the subject is gone or that audience may not see it.
+    ``session`` has no viewer: the audience is ``level``, whoever runs this."""
+    now = utcnow()
     if subject_kind == OBJECT:
         obj = session.get(HeritageObject, subject_id)
-        if obj is None:
+        if obj is None or not obj.access.visible_to(level, now):
             return None
-        return record_to_graph(ObjectRecord.model_validate(obj.record), base=base, object_id=obj.id)
+        record = withheld_for(ObjectRecord.model_validate(obj.record), level)
+        if record.scans and level < PRIVATE:
+            seen = _visible_scans(session, [link.scan for link in record.scans], level, now)
+            record = record.model_copy(
+                update={"scans": [link for link in record.scans if link.scan in seen]}
+            )
+        return record_to_graph(record, base=base, object_id=obj.id)
     if subject_kind == ASSIGNMENT:
         assignment = session.get(AttributeAssignment, subject_id)
-        return None if assignment is None else assignment_graph(base, assignment)
+        if assignment is None or not assignment.access.visible_to(level, now):
+            return None
+        seen = _visible_scans(session, list(assignment.neighbours), level, now)
+        unseen = frozenset(assignment.neighbours) - seen
+        return assignment_graph(base, assignment, unseen)
     scan = session.get(Scan, subject_id)
-    if scan is None:
+    if scan is None or not scan.access.visible_to(level, now):
         return None
     graph = scan_graph(
         base=base,
@@ -71,8 +95,17 @@ def build_graph(session: Session, base: str, subject_kind: str, subject_id: str)
         select(Job, JobFile).join(JobFile, JobFile.job_id == Job.id).where(Job.scan_id == scan.id)
     )
     for job, job_file in derived.tuples():
-        graph += derived_file_graph(base, job, job_file)
+        if job_file.access.visible_to(level, now):  # an order's files are its fabricator's
+            graph += derived_file_graph(base, job, job_file)
     return graph
+
+
+def _visible_scans(session: Session, scan_ids: list[str], level: int, now: datetime) -> set[str]:
+    if not scan_ids:
+        return set()
+    scans = Scan.__table__.c
+    query = select(scans.id).where(scans.id.in_(scan_ids), visible(scans, level, None, now))
+    return set(session.scalars(query))
 
 
 def derived_file_graph(base: str, job: Job, job_file: JobFile) -> Graph:

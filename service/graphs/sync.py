@@ -10,7 +10,7 @@ writes, so an older state can never overwrite a newer one in the store.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from datetime import timedelta
 
@@ -20,8 +20,10 @@ from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from ontology.mapping import record_to_triples
-from ontology.records import ObjectRecord
+from ontology.records import ObjectRecord, withheld_for
 from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
+from service.access.inherit import object_access
+from service.access.levels import PRIVATE, Access
 from service.assignments.models import AttributeAssignment
 from service.db import utcnow
 from service.graphs.build import build_graph
@@ -49,10 +51,29 @@ def retry_delay(attempts: int) -> timedelta:
 
 
 class GraphSync:
-    def __init__(self, store: TripleStore, sessions: sessionmaker[Session], base: str) -> None:
-        self.store = store
+    """Writes each subject's graph into every dataset of the store, as that dataset's
+    audience may see it: ``store`` is the whole collection (curators), ``audiences`` the
+    datasets of lower levels (1: any key, 0: anyone), when the store has them."""
+
+    def __init__(
+        self,
+        store: TripleStore,
+        sessions: sessionmaker[Session],
+        base: str,
+        audiences: Mapping[int, TripleStore] | None = None,
+    ) -> None:
         self.sessions = sessions
         self.base = base
+        self.datasets: dict[int, TripleStore] = {PRIVATE: store, **(audiences or {})}
+
+    @property
+    def store(self) -> TripleStore:
+        """The whole collection's dataset."""
+        return self.datasets[PRIVATE]
+
+    @store.setter
+    def store(self, store: TripleStore) -> None:
+        self.datasets[PRIVATE] = store
 
     def publish_vocabulary(self) -> None:
         """Put the concept schemes (and the CRMdig alignment) in the store, so queries can
@@ -60,7 +81,9 @@ class GraphSync:
         graph = Graph()
         graph += load_vocabulary()
         graph += load_crmdig_alignment()
-        self.store.put_graph(VOCABULARY_GRAPH, graph.serialize(format="nt", encoding="utf-8"))
+        data = graph.serialize(format="nt", encoding="utf-8")
+        for store in self.datasets.values():
+            store.put_graph(VOCABULARY_GRAPH, data)
 
     def push(self, entry_ids: Iterable[int]) -> bool:
         """Write the graphs of these outbox entries; True when the store took all of them."""
@@ -69,24 +92,56 @@ class GraphSync:
             all_pushed &= self._push_one(entry_id)
         return all_pushed
 
-    def new_graphs(self, records: Iterable[tuple[str, ObjectRecord]]) -> tuple[list[str], bytes]:
-        """The ids and the N-Quads of objects just created in bulk (see `store_new`)."""
-        ids, quads = [], []
-        for object_id, record in records:
+    def new_graphs(
+        self, records: Iterable[tuple[str, ObjectRecord]]
+    ) -> tuple[list[str], dict[int, bytes]]:
+        """The ids and, per dataset, the N-Quads of objects just created in bulk (see
+        `store_new`): each record as that dataset's audience may see it."""
+        rows = list(records)
+        linked = {link.scan for _, record in rows for link in record.scans}
+        now = utcnow()
+        with self.sessions() as session:
+            scans = Scan.__table__.c
+            access = {
+                scan_id: Access(level or 0, end)
+                for scan_id, level, end in session.execute(
+                    select(scans.id, scans.access_level, scans.public_from).where(
+                        scans.id.in_(linked)
+                    )
+                )
+            }
+        quads: dict[int, list[str]] = {level: [] for level in self.datasets}
+        for object_id, record in rows:
             # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
             suffix = f" <{graph_iri(self.base, OBJECT, object_id)}> .\n"
-            quads += [
-                _nt_row(t)[:-3] + suffix
-                for t in record_to_triples(record, base=self.base, object_id=object_id)
-            ]
-            ids.append(object_id)
-        return ids, "".join(quads).encode()
+            for level in self.datasets:
+                if not object_access(record.model_dump(mode="json")).visible_to(level, now):
+                    continue
+                shown = withheld_for(record, level)
+                shown = shown.model_copy(
+                    update={
+                        "scans": [
+                            link
+                            for link in shown.scans
+                            if access.get(link.scan, Access()).visible_to(level, now)
+                        ]
+                    }
+                )
+                quads[level] += [
+                    _nt_row(t)[:-3] + suffix
+                    for t in record_to_triples(shown, base=self.base, object_id=object_id)
+                ]
+        return [object_id for object_id, _ in rows], {
+            level: "".join(lines).encode() for level, lines in quads.items()
+        }
 
-    def store_new(self, ids: list[str], nquads: bytes) -> bool:
-        """Add new objects' graphs in one store request and clear their outbox entries; on
-        failure the entries stay, and the replay replaces whatever part was written."""
+    def store_new(self, ids: list[str], nquads: dict[int, bytes]) -> bool:
+        """Add new objects' graphs in one request per dataset and clear their outbox entries;
+        on failure the entries stay, and the replay replaces whatever part was written."""
         try:
-            self.store.add_quads(nquads, bulk=True)
+            for level, data in nquads.items():
+                if data:
+                    self.datasets[level].add_quads(data, bulk=True)
         except (StoreUnavailable, StoreRejected) as exc:
             log.warning("bulk graph write failed (%s); the outbox will replay it", exc)
             return False
@@ -137,13 +192,14 @@ class GraphSync:
                 kind
             ]
             session.execute(select(key).where(key == subject_id).with_for_update())
-            graph = build_graph(session, self.base, kind, subject_id)
             iri = graph_iri(self.base, kind, subject_id)
             try:
-                if graph is None:
-                    self.store.delete_graph(iri)
-                else:
-                    self.store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
+                for level, store in self.datasets.items():
+                    graph = build_graph(session, self.base, kind, subject_id, level)
+                    if graph is None:  # gone, or not for this audience (any more)
+                        store.delete_graph(iri)
+                    else:
+                        store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
             except (StoreUnavailable, StoreRejected) as exc:
                 entry.last_error = f"{type(exc).__name__}: {exc}"[:1000]
                 now = utcnow()
@@ -185,29 +241,31 @@ class GraphSync:
             last_entry = session.scalar(select(func.max(GraphOutbox.id))) or 0
         report = RebuildReport()
         self.publish_vocabulary()
-        expected = {VOCABULARY_GRAPH}
         refused_subjects: dict[tuple[str, str], str] = {}
         with self.sessions() as session:
             subjects = [(OBJECT, i) for i in session.scalars(select(HeritageObject.id))]
             subjects += [(SCAN, i) for i in session.scalars(select(Scan.id))]
             subjects += [(ASSIGNMENT, i) for i in session.scalars(select(AttributeAssignment.id))]
-            for kind, subject_id in subjects:
-                graph = build_graph(session, self.base, kind, subject_id)
-                if graph is None:
-                    continue
-                iri = graph_iri(self.base, kind, subject_id)
-                expected.add(iri)
-                try:
-                    self.store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
-                except StoreRejected as exc:
-                    report.refused.append((iri, exc.message))
-                    refused_subjects[(kind, subject_id)] = f"StoreRejected: {exc}"[:1000]
-                    continue
-                report.written += 1
-        stale = [iri for iri in self._stored_graphs() if iri not in expected]
-        for iri in stale:
-            self.store.delete_graph(iri)
-        report.removed = len(stale)
+        for level, store in self.datasets.items():
+            expected = {VOCABULARY_GRAPH}
+            with self.sessions() as session:
+                for kind, subject_id in subjects:
+                    graph = build_graph(session, self.base, kind, subject_id, level)
+                    if graph is None:
+                        continue
+                    iri = graph_iri(self.base, kind, subject_id)
+                    expected.add(iri)
+                    try:
+                        store.put_graph(iri, graph.serialize(format="nt", encoding="utf-8"))
+                    except StoreRejected as exc:
+                        report.refused.append((iri, exc.message))
+                        refused_subjects[(kind, subject_id)] = f"StoreRejected: {exc}"[:1000]
+                        continue
+                    report.written += level == PRIVATE  # a subject counts once
+            stale = [iri for iri in self._stored_graphs(store) if iri not in expected]
+            for iri in stale:
+                store.delete_graph(iri)
+            report.removed += len(stale)
         with self.sessions() as session:
             session.execute(delete(GraphOutbox).where(GraphOutbox.id <= last_entry))
             now = utcnow()
@@ -217,9 +275,9 @@ class GraphSync:
             session.commit()
         return report
 
-    def _stored_graphs(self) -> list[str]:
-        """The named graphs in the store under the service's base IRI."""
-        rows = self.store.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
+    def _stored_graphs(self, store: TripleStore) -> list[str]:
+        """The named graphs in a dataset under the service's base IRI."""
+        rows = store.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
         graphs = [row["g"]["value"] for row in rows if row.get("g", {}).get("type") == "uri"]
         return [iri for iri in graphs if iri.startswith(self.base)]
 

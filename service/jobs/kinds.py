@@ -12,14 +12,17 @@ class JobKind(NamedTuple):
     name: str
     task: str  # stable dotted Celery task name
     queue: str
+    #: a job someone asks for (a search, a cut, an order) is theirs: only their key and the
+    #: curators see it; the service's own work on a scan is seen by whoever sees the scan
+    owned_by_requester: bool = False
 
 
 INGEST = JobKind("ingest", "heritage.ingest", "ingest")
 ANALYSIS = JobKind("analysis", "heritage.analyse", "analysis")
-SEARCH = JobKind("search", "heritage.search", "analysis")
-SEGMENTATION = JobKind("segmentation", "heritage.segment", "analysis")
-ENHANCEMENT = JobKind("enhancement", "heritage.enhance", "analysis")
-FABRICATION = JobKind("fabrication", "heritage.fabricate", "fabrication")
+SEARCH = JobKind("search", "heritage.search", "analysis", owned_by_requester=True)
+SEGMENTATION = JobKind("segmentation", "heritage.segment", "analysis", owned_by_requester=True)
+ENHANCEMENT = JobKind("enhancement", "heritage.enhance", "analysis", owned_by_requester=True)
+FABRICATION = JobKind("fabrication", "heritage.fabricate", "fabrication", owned_by_requester=True)
 
 JOB_KINDS: dict[str, JobKind] = {
     k.name: k for k in (INGEST, ANALYSIS, SEARCH, SEGMENTATION, ENHANCEMENT, FABRICATION)

@@ -8,6 +8,7 @@ from typing import Any
 from sqlalchemy import BigInteger, ForeignKey, String, Text
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
+from service.access.gate import Gated
 from service.db import Base, utcnow
 
 
@@ -18,7 +19,7 @@ class JobStatus(StrEnum):
     failed = "failed"
 
 
-class Job(Base):
+class Job(Gated, Base):
     __tablename__ = "jobs"
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=lambda: str(uuid.uuid4()))
@@ -52,7 +53,7 @@ class Job(Base):
     )
 
 
-class JobFile(Base):
+class JobFile(Gated, Base):
     """A result file of a job, stored as a blob."""
 
     __tablename__ = "job_files"
@@ -62,5 +63,8 @@ class JobFile(Base):
     sha256: Mapped[str] = mapped_column(String(64), index=True)
     size_bytes: Mapped[int] = mapped_column(BigInteger)
     media_type: Mapped[str] = mapped_column(String(127))
+    # a curator's own setting for this file; None: as its job
+    visibility: Mapped[str | None] = mapped_column(String(16))
+    embargo_until: Mapped[datetime | None]
 
     job: Mapped[Job] = relationship(back_populates="files")

@@ -6,6 +6,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from service.access.gate import viewer_of
 from service.db import utcnow
 from service.errors import NotFound
 from service.jobs.dispatch import JobDispatcher
@@ -30,12 +31,15 @@ class JobService:
         """A queued job; it is published to the broker only once the caller commits."""
         if kind not in JOB_KINDS:
             raise ValueError(f"unknown job kind {kind!r}")
+        viewer = viewer_of(self.session)
+        owner = viewer.key_id if viewer is not None and JOB_KINDS[kind].owned_by_requester else None
         job = self.jobs.add(
             Job(
                 kind=kind,
                 scan_id=scan_id,
                 params=params or {},
                 max_attempts=self.settings.job_max_attempts,
+                owner_key_id=owner,  # the requester's, for a kind that is theirs
             )
         )
         if self.dispatcher is not None:

@@ -33,6 +33,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from ontology.namespaces import HER, SKOS
 from ontology.records import ObjectRecord
 from ontology.vocabulary import load_vocabulary, made_from_kinds, scheme_iri
+from service.access.inherit import object_access, refresh_scans
 from service.db import utcnow
 from service.graphs.kinds import OBJECT
 from service.graphs.models import GraphOutbox
@@ -316,6 +317,11 @@ def _dump(record: ObjectRecord) -> dict[str, Any]:
     return record.model_dump(mode="json", exclude_defaults=True)
 
 
+def _access_columns(record: ObjectRecord) -> dict[str, Any]:
+    access = object_access(_dump(record))
+    return {"access_level": access.level, "public_from": access.public_from}
+
+
 def run_import(
     sessions: sessionmaker[Session],
     sync: GraphSync,
@@ -367,6 +373,8 @@ def _insert_batch(
                     "version": 1,
                     "created_at": now,
                     "updated_at": now,
+                    # a Core insert skips the flush that derives it (service.access.inherit)
+                    **_access_columns(r),
                 }
                 for _, object_id, r in batch
             ],
@@ -378,6 +386,7 @@ def _insert_batch(
         ]
         if links:
             session.execute(insert(ObjectScan), links)
+            refresh_scans(session, [link["scan_id"] for link in links])  # they inherit
         session.execute(
             insert(GraphOutbox),
             [

@@ -7,10 +7,11 @@ from typing import Any
 from sqlalchemy import ForeignKey, Integer, String
 from sqlalchemy.orm import Mapped, mapped_column
 
+from service.access.gate import Gated
 from service.db import Base, utcnow
 
 
-class HeritageObject(Base):
+class HeritageObject(Gated, Base):
     """A moulding, mould or buck. The curator's JSON record is the system of record; the
     CRM graph in the triple store is derived from it (and rebuilt from it)."""
 

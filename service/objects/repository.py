@@ -5,6 +5,7 @@ from collections.abc import Iterable, Sequence
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
+from service.access.inherit import refresh_about_object, refresh_scans
 from service.db import fetch_page
 from service.objects.models import HeritageObject, ObjectScan
 from service.scans.models import Scan
@@ -60,9 +61,19 @@ class ObjectRepository:
         )
 
     def set_scans(self, object_id: str, scan_ids: Iterable[str]) -> None:
+        """Link exactly these scans; then the object's access reaches them and the guesses
+        about it (and leaves the scans it no longer digitises)."""
+        before = self.objects_scans(object_id)
+        wanted = list(dict.fromkeys(scan_ids))
         self.session.execute(delete(ObjectScan).where(ObjectScan.object_id == object_id))
-        self.session.add_all(
-            ObjectScan(object_id=object_id, scan_id=s) for s in dict.fromkeys(scan_ids)
+        self.session.add_all(ObjectScan(object_id=object_id, scan_id=s) for s in wanted)
+        refresh_about_object(self.session, object_id, [*before, *wanted])
+
+    def objects_scans(self, object_id: str) -> list[str]:
+        return list(
+            self.session.scalars(
+                select(ObjectScan.scan_id).where(ObjectScan.object_id == object_id)
+            )
         )
 
     def page(
@@ -83,5 +94,7 @@ class ObjectRepository:
         )
 
     def delete(self, obj: HeritageObject) -> None:
+        scans = self.objects_scans(obj.id)
         self.session.delete(obj)
         self.session.flush()
+        refresh_scans(self.session, scans)  # they no longer inherit from it

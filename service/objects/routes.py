@@ -46,7 +46,7 @@ def _saved(request: Request, session: Session, saved: Saved, status_code: int) -
     it)."""
     synced = graphs_pushed(session)
     base = request.app.state.settings.base_iri
-    body = ObjectOut.of(saved.obj, base=base, rdf_synced=synced).as_json()
+    body = ObjectOut.of(saved.obj, saved.record, base=base, rdf_synced=synced).as_json()
     return JSONResponse(
         body,
         status_code=status_code,
@@ -124,7 +124,7 @@ def list_objects(
     rows, total = objects.page(kind=kind, limit=limit, offset=offset, accession=accession)
     link_pages(request, response, limit=limit, offset=offset, total=total, returned=len(rows))
     return ObjectPage(
-        items=[ObjectOut.of(o, base=settings.base_iri) for o in rows],
+        items=[ObjectOut.of(o, objects.shown(o), base=settings.base_iri) for o in rows],
         total=total,
         limit=limit,
         offset=offset,
@@ -146,7 +146,7 @@ def get_object(
     obj = objects.get(object_id)
     return represent(
         request,
-        lambda: ObjectOut.of(obj, base=settings.base_iri).as_json(),
+        lambda: ObjectOut.of(obj, objects.shown(obj), base=settings.base_iri).as_json(),
         lambda: objects.graph(obj),
         headers={"ETag": _etag(obj.version)},
     )

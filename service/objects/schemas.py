@@ -21,7 +21,15 @@ class ObjectOut(BaseModel):
     links: dict[str, str]
 
     @classmethod
-    def of(cls, obj: HeritageObject, *, base: str, rdf_synced: bool | None = None) -> ObjectOut:
+    def of(
+        cls,
+        obj: HeritageObject,
+        record: ObjectRecord,
+        *,
+        base: str,
+        rdf_synced: bool | None = None,
+    ) -> ObjectOut:
+        """``record``: the object's record as its viewer may see it (`ObjectService.shown`)."""
         links = {"self": f"/objects/{obj.id}"}
         if obj.made_from_id:
             links["made_from"] = f"/objects/{obj.made_from_id}"
@@ -29,7 +37,7 @@ class ObjectOut(BaseModel):
             id=obj.id,
             iri=str(object_iri(base, obj.id)),
             version=obj.version,
-            record=ObjectRecord.model_validate(obj.record),
+            record=record,
             created_at=obj.created_at,
             updated_at=obj.updated_at,
             rdf_synced=rdf_synced,

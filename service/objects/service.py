@@ -13,8 +13,9 @@ from sqlalchemy.orm import Session
 
 from ontology.mapping import object_iri, record_to_graph
 from ontology.namespaces import CRM, HER
-from ontology.records import ObjectRecord
+from ontology.records import ObjectRecord, withheld_for
 from ontology.validation import validate
+from service.access.gate import viewer_of
 from service.errors import Conflict, Invalid, NotFound
 from service.graphs.kinds import OBJECT
 from service.graphs.repository import OutboxRepository
@@ -28,6 +29,7 @@ class InvalidRecord(Invalid):
 
 class Saved(NamedTuple):
     obj: HeritageObject
+    record: ObjectRecord
 
 
 def accession_of(record: ObjectRecord) -> str:
@@ -61,10 +63,23 @@ class ObjectService:
             raise NotFound(f"no object {object_id}")
         return obj
 
+    def shown(self, obj: HeritageObject) -> ObjectRecord:
+        """The record as the session's viewer may see it: the fields it withholds from them
+        left out, and only the scans they may see listed."""
+        record = ObjectRecord.model_validate(obj.record)
+        viewer = viewer_of(self.session)
+        if viewer is None or viewer.sees_everything:
+            return record
+        record = withheld_for(record, viewer.level)
+        if record.scans:
+            seen = self.objects.existing_scan_ids(s.scan for s in record.scans)  # gated read
+            record = record.model_copy(
+                update={"scans": [s for s in record.scans if s.scan in seen]}
+            )
+        return record
+
     def graph(self, obj: HeritageObject) -> Graph:
-        return record_to_graph(
-            ObjectRecord.model_validate(obj.record), base=self.base, object_id=obj.id
-        )
+        return record_to_graph(self.shown(obj), base=self.base, object_id=obj.id)
 
     def page(
         self, *, kind: str | None, limit: int, offset: int, accession: str | None = None
@@ -117,7 +132,7 @@ class ObjectService:
             raise Conflict(f"an object with accession id {obj.accession_id!r} exists") from None
         self.objects.set_scans(obj.id, (s.scan for s in record.scans))
         self.outbox.add(OBJECT, obj.id)  # pushed after the commit
-        return Saved(obj)
+        return Saved(obj, record)
 
     def replace(self, object_id: str, record: ObjectRecord) -> Saved:
         obj = self.get(object_id)
@@ -135,7 +150,7 @@ class ObjectService:
             raise Conflict(f"an object with accession id {obj.accession_id!r} exists") from None
         self.objects.set_scans(obj.id, (s.scan for s in record.scans))
         self.outbox.add(OBJECT, obj.id)  # pushed after the commit
-        return Saved(obj)
+        return Saved(obj, record)
 
     def patch(self, object_id: str, patch: dict[str, Any]) -> Saved:
         obj = self.get(object_id)

@@ -12,7 +12,7 @@ from typing import Any
 import httpx
 
 from service.rdf.child import StoreChild
-from service.rdf.endpoints import SOCKET_BASE_URL, socket_url
+from service.rdf.endpoints import DATASETS_PATH, SOCKET_BASE_URL, socket_url
 
 SOCKET_NAME = "store.sock"
 
@@ -33,6 +33,8 @@ class EmbeddedStoreProcess(StoreChild):
         not produced its first row: the service recycles the store for those).
     union_default_graph
         A query without ``GRAPH`` sees the triples of all graphs.
+    datasets
+        Further datasets the server holds, each its own store (`dataset_url`).
     **options
         ``startup_timeout_seconds``, ``log_path``, ``die_with_parent``: see `StoreChild`.
 
@@ -44,8 +46,15 @@ class EmbeddedStoreProcess(StoreChild):
 
     name = "embedded store"
 
-    def __init__(self, location: str | os.PathLike[str] | None, **options: Any) -> None:
+    def __init__(
+        self,
+        location: str | os.PathLike[str] | None,
+        *,
+        datasets: tuple[str, ...] = (),
+        **options: Any,
+    ) -> None:
         super().__init__(location, **options)
+        self.datasets = datasets
         self.socket_dir: Path | None = None
 
     @property
@@ -59,9 +68,17 @@ class EmbeddedStoreProcess(StoreChild):
         """``unix:/tmp/heritage-store-…/store.sock``."""
         return socket_url(str(self.socket_path))
 
+    def dataset_url(self, name: str) -> str:
+        """The address of one of ``datasets``: ``unix:/…/store.sock/datasets/NAME``."""
+        if name not in self.datasets:
+            raise KeyError(f"the store holds no dataset {name!r}")
+        return f"{self.url}{DATASETS_PATH}/{name}"
+
     def command(self) -> list[str]:
         command = [sys.executable, "-m", "service.rdf.store_server"]
         command += ["--socket", str(self.socket_path)]
+        for name in self.datasets:
+            command += ["--dataset", name]
         if self.location is not None:
             command += ["--location", str(self.location)]
         if self.timeout_seconds is not None:

@@ -15,15 +15,20 @@ FORM = "application/x-www-form-urlencoded"
 UNIX_SCHEME = "unix:"
 # The authority of requests sent over a Unix socket: any name does, the socket decides.
 SOCKET_BASE_URL = "http://heritage-store"
+#: where the embedded store answers for each further dataset: ``/datasets/<name>/query``...
+DATASETS_PATH = "/datasets"
 
 
 def split_store_url(url: str) -> tuple[str, str | None]:
-    """``(HTTP base URL, Unix socket path or None)`` of a store address.
+    """``(HTTP base URL, Unix socket path or None)`` of a store address. A socket's name ends
+    in ``.sock``; a path after it names a dataset the server holds beside its main one.
 
     Examples
     --------
     >>> split_store_url("unix:/run/heritage/store.sock")
     ('http://heritage-store', '/run/heritage/store.sock')
+    >>> split_store_url("unix:/run/heritage/store.sock/datasets/public")
+    ('http://heritage-store/datasets/public', '/run/heritage/store.sock')
     >>> split_store_url("http://127.0.0.1:7878/")
     ('http://127.0.0.1:7878', None)
     """
@@ -31,6 +36,9 @@ def split_store_url(url: str) -> tuple[str, str | None]:
         path = url.removeprefix(UNIX_SCHEME)
         if not path.startswith("/"):
             raise ValueError(f"a store socket must be an absolute path: {url!r}")
+        socket_path, sock, dataset = path.partition(".sock/")
+        if sock:
+            return f"{SOCKET_BASE_URL}/{dataset.strip('/')}", socket_path + ".sock"
         return SOCKET_BASE_URL, path
     return url.rstrip("/"), None
 

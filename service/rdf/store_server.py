@@ -14,6 +14,8 @@ Run as ``python -m service.rdf.store_server --socket PATH [--location DIR]``. En
 - ``/update`` (POST form or ``application/sparql-update``): one transaction.
 - ``/store`` (Graph Store Protocol, ``?graph=IRI``): GET, PUT (replace in one transaction),
   POST (add; without ``graph``, N-Quads or TriG name their own graphs), DELETE.
+- ``/datasets/NAME/...``: the same, for each ``--dataset NAME`` (the collection as an
+  audience may see it: docs/access.md).
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ import pyoxigraph as ox
 from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import PlainTextResponse, Response, StreamingResponse
-from starlette.routing import Route
+from starlette.routing import Mount, Route
 from starlette.types import Receive, Scope, Send
+
+from service.rdf.endpoints import DATASETS_PATH
 
 _malloc_trim: Callable[[int], int] | None
 try:  # glibc: hand freed heap pages back after each query (see `_give_back_memory`)
@@ -443,13 +447,24 @@ async def _get_graph(
     return Response(await asyncio.to_thread(serialised), media_type=rdf_format.media_type)
 
 
-def create_store_app(store: ox.Store, options: ServerOptions | None = None) -> Starlette:
-    """The ASGI app over ``store``."""
+def create_store_app(
+    store: ox.Store,
+    options: ServerOptions | None = None,
+    datasets: dict[str, ox.Store] | None = None,
+) -> Starlette:
+    """The ASGI app over ``store``; each of ``datasets`` answers the same endpoints under
+    ``/datasets/<name>`` (the collection as one audience may see it: a store of its own, so
+    no query over it can reach what the audience may not see)."""
+    mounts = [
+        Mount(f"{DATASETS_PATH}/{name}", app=create_store_app(dataset, options))
+        for name, dataset in (datasets or {}).items()
+    ]
     app = Starlette(
         routes=[
             Route("/query", query_endpoint, methods=["GET", "POST"]),
             Route("/update", update_endpoint, methods=["POST"]),
             Route("/store", store_endpoint, methods=["GET", "PUT", "POST", "DELETE"]),
+            *mounts,
         ]
     )
     app.state.store = store
@@ -494,10 +509,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--location", type=Path, help="database directory (default: memory)")
     parser.add_argument("--union-default-graph", action="store_true")
     parser.add_argument("--timeout-s", type=float, help="stop answering a query after this")
+    parser.add_argument(
+        "--dataset",
+        action="append",
+        default=[],
+        help="also hold this dataset, under /datasets/NAME (its data beside --location's, in "
+        "LOCATION-NAME); repeatable",
+    )
     args = parser.parse_args(argv)
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1`: where is it stuck?
     store = ox.Store(str(args.location)) if args.location else ox.Store()
-    app = create_store_app(store, ServerOptions(args.union_default_graph, args.timeout_s))
+    datasets = {
+        name: ox.Store(str(dataset_location(args.location, name))) if args.location else ox.Store()
+        for name in args.dataset
+    }
+    options = ServerOptions(args.union_default_graph, args.timeout_s)
+    app = create_store_app(store, options, datasets)
     listener = bind_private_socket(args.socket)
     print(f"Listening for requests at unix:{args.socket}", flush=True)
     # uvicorn re-raises the SIGTERM it stopped on; under the default handler the process
@@ -508,8 +535,14 @@ def main(argv: list[str] | None = None) -> int:
             app, fd=listener.fileno(), log_level="warning", access_log=False, lifespan="off"
         )
     finally:
-        store.flush()
+        for held in (store, *datasets.values()):
+            held.flush()
     return 0
+
+
+def dataset_location(location: Path, name: str) -> Path:
+    """Where a dataset's data lies: beside the main store's, ``LOCATION-NAME``."""
+    return location.with_name(f"{location.name}-{name}")
 
 
 def _exit_on_signal(signum: int, frame: object) -> None:

@@ -8,6 +8,7 @@ from typing import Any
 from sqlalchemy import BigInteger, String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
+from service.access.gate import Gated
 from service.db import Base, utcnow
 
 
@@ -18,7 +19,7 @@ class ScanStatus(StrEnum):
     failed = "failed"  # ingest could not run to the end; re-run it
 
 
-class Scan(Base):
+class Scan(Gated, Base):
     __tablename__ = "scans"
 
     id: Mapped[str] = mapped_column(String(36), primary_key=True, default=lambda: str(uuid.uuid4()))
@@ -46,3 +47,7 @@ class Scan(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
     ingested_at: Mapped[datetime | None]
+    # the curator's own setting; None: as the scan's objects (`service.access.inherit`)
+    visibility: Mapped[str | None] = mapped_column(String(16))
+    embargo_until: Mapped[datetime | None]
+    rights: Mapped[dict[str, Any] | None]  # ontology.records.Rights as JSON

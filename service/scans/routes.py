@@ -25,7 +25,7 @@ from service.linked_data import NEGOTIATED_RESPONSES, represent
 from service.paging import Limit, Offset, link_pages
 from service.scans.models import ScanStatus
 from service.scans.schemas import ScanOut, ScanPage, ScanPatch
-from service.scans.upload import UP_AXIS_FIELD, mesh_upload_body, receive_upload
+from service.scans.upload import ACCESS_FIELDS, UP_AXIS_FIELD, mesh_upload_body, receive_upload
 from workers.geometry.mesh_io import SUPPORTED_FORMATS
 
 router = APIRouter(prefix="/scans", tags=["scans"])
@@ -55,7 +55,7 @@ MEDIA_TYPES = {
             Unauthorized, Forbidden, Invalid, InvalidMesh, PayloadTooLarge, UnsupportedMediaType
         ),
     },
-    openapi_extra=mesh_upload_body("The scan", up_axis=UP_AXIS_FIELD),
+    openapi_extra=mesh_upload_body("The scan", up_axis=UP_AXIS_FIELD, **ACCESS_FIELDS),
 )
 async def upload_scan(
     request: Request,
@@ -153,9 +153,12 @@ def patch_scan(
     response: Response,
     patch: Annotated[ScanPatch, Body()],
 ) -> ScanOut:
-    """Set what a curator knows about the file: its up axis. A change re-runs the analysis
-    of an analysed scan (its job is linked as `analysis_job` and in `Location`)."""
-    job = scans.set_up_axis(scan_id, patch.up_axis)
+    """Set what a curator knows about the file: its up axis (a change re-runs the analysis
+    of an analysed scan; its job is linked as `analysis_job` and in `Location`), who may see
+    it and under what licence."""
+    job = scans.set_up_axis(scan_id, patch.up_axis) if patch.up_axis is not None else None
+    if patch.model_fields_set & {"visibility", "embargo_until", "rights"}:
+        scans.set_access(scan_id, patch)
     session.commit()  # and the job published
     out = ScanOut.of(scans.get(scan_id))
     if job is not None:

@@ -1,12 +1,27 @@
 from __future__ import annotations
 
-from datetime import datetime
-from typing import Any
+from datetime import date, datetime
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ontology.records import Rights
+from service.access.levels import Visibility
 from service.scans.models import Scan, ScanStatus
 from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
+
+LEVEL_NAMES = {0: Visibility.public, 1: Visibility.restricted, 2: Visibility.private}
+
+
+class AccessOut(BaseModel):
+    """Who may see a row: ``level``, and when an embargo makes it public."""
+
+    level: Visibility
+    public_from: datetime | None = None
+
+    @classmethod
+    def of(cls, row: Any) -> AccessOut:
+        return cls(level=LEVEL_NAMES[row.access_level or 0], public_from=row.public_from)
 
 
 class ScanOut(BaseModel):
@@ -34,6 +49,13 @@ class ScanOut(BaseModel):
     mesh_report: dict[str, Any] | None
     created_at: datetime
     ingested_at: datetime | None
+    visibility: Visibility | None = Field(
+        description="The curator's own setting; null: as the scan's objects (the most "
+        "restrictive of them; public without any)"
+    )
+    embargo_until: datetime | None = Field(description="With `visibility`: public from then")
+    access: AccessOut = Field(description="Who may see the scan now, inherited or its own")
+    rights: Rights | None = Field(description="The scan's licence, holder and credit line")
     links: dict[str, str]
 
     @classmethod
@@ -67,6 +89,10 @@ class ScanOut(BaseModel):
             mesh_report=scan.mesh_report,
             created_at=scan.created_at,
             ingested_at=scan.ingested_at,
+            visibility=Visibility(scan.visibility) if scan.visibility else None,
+            embargo_until=scan.embargo_until,
+            access=AccessOut.of(scan),
+            rights=Rights.model_validate(scan.rights) if scan.rights else None,
             links=links,
         )
 
@@ -79,19 +105,34 @@ class ScanPage(BaseModel):
 
 
 class ScanPatch(BaseModel):
-    """What a curator may change on a scan (a JSON merge patch)."""
+    """What a curator may change on a scan (a JSON merge patch: a field left out is kept,
+    ``null`` clears it)."""
 
     model_config = ConfigDict(extra="forbid")
 
-    up_axis: str = Field(
+    up_axis: str | None = Field(
+        default=None,
         description="Which way is up in the file; `auto` for the file's convention or the "
         "estimate. A change queues a new analysis, so the pictures are drawn upright.",
         json_schema_extra={"enum": list(UP_AXIS_CHOICES)},
     )
+    visibility: Visibility | Literal["inherit"] | None = Field(
+        default=None, description="Who may see the scan; `inherit` (or null): as its objects"
+    )
+    embargo_until: date | None = Field(
+        default=None, description="Public from this day (with `visibility` restricted/private)"
+    )
+    rights: Rights | None = Field(default=None, description="Licence, holder, credit line")
+
+    @model_validator(mode="after")
+    def _says_something(self) -> ScanPatch:
+        if not self.model_fields_set:
+            raise ValueError("the patch is empty: set up_axis, visibility, embargo_until or rights")
+        return self
 
     @field_validator("up_axis")
     @classmethod
-    def _known_axis(cls, value: str) -> str:
-        if value not in UP_AXIS_CHOICES:
+    def _known_axis(cls, value: str | None) -> str | None:
+        if value is not None and value not in UP_AXIS_CHOICES:
             raise ValueError(f"must be one of {', '.join(UP_AXES)} or auto")
         return value

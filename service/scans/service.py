@@ -4,13 +4,16 @@ import logging
 from collections.abc import Sequence
 from typing import NamedTuple
 
+from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from service.access.inherit import refresh_scans
+from service.access.levels import Visibility, embargo_end
 from service.blobs import BlobStore
 from service.db import after_commit
 from service.errors import Conflict, Invalid, InvalidMesh, NotFound, UnsupportedMediaType
-from service.graphs.kinds import SCAN
+from service.graphs.kinds import OBJECT, SCAN
 from service.graphs.repository import OutboxRepository
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import ANALYSIS, INGEST
@@ -20,6 +23,7 @@ from service.jobs.service import JobService
 from service.objects.repository import ObjectRepository
 from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
+from service.scans.schemas import ScanPatch
 from service.scans.upload import ReceivedUpload
 from service.settings import Settings
 from workers.geometry.mesh_io import (
@@ -33,6 +37,36 @@ from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
 
 log = logging.getLogger(__name__)
 KNOWN_UNITS = DECLARABLE_UNITS
+#: the text fields of a scan upload, besides the file
+UPLOAD_FIELDS = frozenset(
+    {"units", "up_axis", "visibility", "embargo_until", "licence", "rights_holder", "credit_line"}
+)
+
+
+def upload_settings(fields: dict[str, str]) -> ScanPatch:
+    """The upload form's visibility, embargo and rights as a scan patch; 422 when invalid."""
+    given: dict[str, object] = {
+        k: fields[k] for k in ("visibility", "embargo_until") if fields.get(k)
+    }
+    if fields.get("licence"):
+        given["rights"] = {
+            "licence": fields["licence"],
+            **({"holder": fields["rights_holder"]} if fields.get("rights_holder") else {}),
+            **({"credit_line": fields["credit_line"]} if fields.get("credit_line") else {}),
+        }
+    elif fields.get("rights_holder") or fields.get("credit_line"):
+        raise Invalid("a rights holder or credit line needs a licence")
+    if not given:
+        return ScanPatch.model_construct()  # nothing set: inherit, no rights
+    try:
+        patch = ScanPatch.model_validate(given)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(part) for part in first["loc"])
+        raise Invalid(f"{where}: {first['msg']}") from None
+    if patch.embargo_until is not None and patch.visibility in (None, "public"):
+        raise Invalid("an embargo needs visibility restricted or private until then")
+    return patch
 
 
 def ready_scan(session: Session, scan_id: str, *, to: str) -> Scan:
@@ -81,6 +115,13 @@ class ScanService:
                 raise Invalid(
                     f"up_axis must be one of {', '.join(UP_AXES)} or auto, not {up_axis!r}"
                 )
+            unknown = set(upload.fields) - UPLOAD_FIELDS
+            if unknown:
+                raise Invalid(
+                    f"unknown form field(s) {', '.join(sorted(unknown))}; a scan upload takes "
+                    f"{', '.join(sorted(UPLOAD_FIELDS | {'file'}))}"
+                )
+            upload_settings(upload.fields)  # visibility, embargo and rights must parse
             try:
                 fmt = format_from_filename(upload.filename)
             except UnsupportedFormatError as exc:
@@ -109,6 +150,7 @@ class ScanService:
         fmt = self.check_upload(upload)
         units = upload.fields.get("units") or None
         up_axis = upload.fields.get("up_axis") or None
+        access = upload_settings(upload.fields)
         try:
             existing = self.scans.by_sha256(staged.sha256)
             if existing is not None:
@@ -124,6 +166,9 @@ class ScanService:
                         declared_units=units,
                         up_axis=None if up_axis == "auto" else up_axis,
                         status=ScanStatus.pending,
+                        visibility=access.visibility,
+                        embargo_until=embargo_end(access.embargo_until),
+                        rights=access.rights.model_dump(mode="json") if access.rights else None,
                     )
                 )
                 job = self.jobs.create(
@@ -178,6 +223,26 @@ class ScanService:
         if scan.status != ScanStatus.ready or jobs.latest_for_scan(scan.id, ANALYSIS.name) is None:
             return None
         return self.jobs.create(ANALYSIS.name, scan_id=scan.id)
+
+    def set_access(self, scan_id: str, patch: ScanPatch) -> None:
+        """Set the scan's own visibility, embargo or rights (fields the patch sets; ``null``
+        or ``inherit`` clears); what inherits from the scan follows, and its graphs (and its
+        objects', which list it) are pushed again for each audience."""
+        scan = self.get(scan_id)
+        given = patch.model_fields_set
+        if "visibility" in given:
+            scan.visibility = None if patch.visibility in (None, "inherit") else patch.visibility
+        if "embargo_until" in given:
+            scan.embargo_until = embargo_end(patch.embargo_until)
+        if "rights" in given:
+            scan.rights = patch.rights.model_dump(mode="json") if patch.rights else None
+        if scan.embargo_until is not None and scan.visibility in (None, Visibility.public):
+            raise Invalid("an embargo needs the scan's visibility restricted or private")
+        refresh_scans(self.session, [scan.id])
+        outbox = OutboxRepository(self.session)
+        outbox.add(SCAN, scan.id)
+        for object_id in ObjectRepository(self.session).objects_of_scan(scan.id):
+            outbox.add(OBJECT, object_id)
 
     def reingest(self, scan_id: str) -> Job:
         """Queue a fresh ingest (published once the caller commits), or return the one

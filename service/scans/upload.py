@@ -29,6 +29,27 @@ UP_AXIS_FIELD: dict[str, Any] = {
 }
 
 
+#: A scan upload's visibility, embargo and rights fields (as `PATCH /scans/{id}` sets them).
+ACCESS_FIELDS: dict[str, Any] = {
+    "visibility": {
+        "type": "string",
+        "enum": ["public", "restricted", "private", "inherit"],
+        "description": "Who may see the scan; default: as its objects (public without any)",
+    },
+    "embargo_until": {
+        "type": "string",
+        "format": "date",
+        "description": "Public from this day on (with visibility restricted or private)",
+    },
+    "licence": {
+        "type": "string",
+        "description": "A rightsstatements.org or Creative Commons IRI",
+    },
+    "rights_holder": {"type": "string", "description": "Who holds the rights (needs licence)"},
+    "credit_line": {"type": "string", "description": "Credit to print (needs licence)"},
+}
+
+
 def mesh_upload_body(file_description: str, **fields: dict[str, Any]) -> dict[str, Any]:
     """The OpenAPI request body of a multipart mesh upload: the ``file`` part and ``units``,
     plus ``fields``."""

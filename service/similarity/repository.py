@@ -65,7 +65,9 @@ class FeaturesRepository:
     def objects_of(self, scan_ids: Sequence[str]) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}
         links = self.session.execute(
-            select(ObjectScan.scan_id, ObjectScan.object_id).where(ObjectScan.scan_id.in_(scan_ids))
+            select(ObjectScan.scan_id, ObjectScan.object_id)
+            .join(HeritageObject, HeritageObject.id == ObjectScan.object_id)  # those one may see
+            .where(ObjectScan.scan_id.in_(scan_ids))
         )
         for scan, obj in links:
             out.setdefault(scan, []).append(obj)

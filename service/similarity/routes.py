@@ -345,7 +345,8 @@ def list_suggestions(
     """Pending machine guesses (E13 Attribute Assignments) about the object or its scans:
     pattern, motifs and style voted by labelled neighbours, and mould or moulding."""
     rows = similarity.suggestions(object_id)
-    return [AssignmentOut.of(a, base=settings.base_iri) for a in rows]
+    unseen = similarity.unseen_scans()
+    return [AssignmentOut.of(a, base=settings.base_iri, unseen=unseen) for a in rows]
 
 
 @router.post(
@@ -366,7 +367,11 @@ def refresh_suggestions(
         object_id, k=settings.enrichment_neighbours, threshold=settings.enrichment_threshold
     )
     session.commit()  # and the new guesses' graphs pushed
-    return [AssignmentOut.of(a, base=settings.base_iri) for a in similarity.suggestions(object_id)]
+    unseen = similarity.unseen_scans()
+    return [
+        AssignmentOut.of(a, base=settings.base_iri, unseen=unseen)
+        for a in similarity.suggestions(object_id)
+    ]
 
 
 @router.post(

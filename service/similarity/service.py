@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from sqlalchemy.orm import Session
 
+from service.access.gate import hidden_ids
 from service.assignments.models import AttributeAssignment
 from service.assignments.schemas import (
     MAX_EVIDENCE_NEIGHBOURS,
@@ -25,6 +26,7 @@ from service.assignments.schemas import (
 )
 from service.assignments.service import AssignmentService
 from service.errors import Conflict, NotFound
+from service.scans.models import Scan
 from service.settings import Settings
 from service.similarity.models import ScanFeatures
 from service.similarity.repository import FeaturesRepository
@@ -199,6 +201,10 @@ class SimilarityService:
         self.base = base_iri
         self.cache_entries = cache_entries
 
+    def unseen_scans(self) -> frozenset[str]:
+        """Scans the session's viewer may not see: left out of every guess's evidence."""
+        return hidden_ids(self.session, Scan)
+
     # --- features ------------------------------------------------------------------------
 
     def store_features(
@@ -272,7 +278,12 @@ class SimilarityService:
         stamp = self.features_of.stamp()
         labels = self.features_of.labels_stamp() if ranking.learns else None
         considered = max(prefilter, k) if ranking.reranks else None
-        key = (_database(self.features_of), query_id, exclude, method, considered, stamp, labels)
+        # scans the viewer may not see are never ranked (no gap where they would be)
+        hidden = hidden_ids(self.session, Scan)
+        key = (
+            _database(self.features_of), query_id, exclude, hidden, method, considered, stamp,
+            labels,
+        )  # fmt: skip
         cached = RANKINGS.get(key) if query_id is not None and self.cache_entries else None
         if cached is not None:
             return self._matches(*cached, k=k, cached=True)
@@ -285,11 +296,14 @@ class SimilarityService:
             views = [v for v, keep in zip(views, keep_rows, strict=True) if keep]
         if not scan_ids:
             return Ranking([], None)
+        unseen = np.array([sid in hidden for sid in scan_ids]) if hidden else None
         reranked = None
         if ranking.reranks:
             if reranker is None:
                 raise ValueError(f"{method} needs a reranker")
             coarse = ranking.distance(vector, collection)
+            if unseen is not None:
+                coarse[unseen] = np.inf  # not aligned: the prefilter's places go to others
             keep = np.argsort(coarse, kind="stable")[:considered]
             with admit() if admit is not None else nullcontext():
                 reranked = reranker(query.best_view_sha256, [views[i] for i in keep])
@@ -306,7 +320,10 @@ class SimilarityService:
             distances = ranking.distance(vector, collection)
         # the rest were never aligned; and no request asks for more than MAX_K, so an entry
         # stays small however large the collection
-        order = np.argsort(distances, kind="stable")[: considered or MAX_K]
+        order = np.argsort(distances, kind="stable")
+        if unseen is not None:
+            order = order[~unseen[order]]
+        order = order[: considered or MAX_K]
         entry = ([scan_ids[i] for i in order], distances[order], reranked)
         if query_id is not None and self.cache_entries:
             RANKINGS.put(key, entry, self.cache_entries)

@@ -10,14 +10,16 @@ from fastapi import Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from service.deps import current_key
+from service.access.levels import PRIVATE, PUBLIC, RESTRICTED, Viewer
+from service.deps import authenticate
+from service.keys.models import ApiKey
 from service.negotiation import negotiate
 from service.rdf.store import AsyncTripleStore
 from service.sparql.formats import GRAPH_ALIASES, GRAPH_TYPES, RESULT_SET_ALIASES, RESULT_SET_TYPES
 from service.sparql.gate import QueryGate, Slot
 from service.sparql.guard import GRAPH_FORMS, checked_form
 from service.sparql.limits import QueryLimits
-from service.sparql.problems import NotAcceptable, QueryTimeout
+from service.sparql.problems import NotAcceptable, QueryTimeout, StoreNotConfigured
 from service.sparql.protocol import SparqlQuery
 from service.sparql.proxy import (
     DroppableStreamingResponse,
@@ -26,10 +28,17 @@ from service.sparql.proxy import (
     _streamed,
 )
 
+AUDIENCE_NAMES = {PUBLIC: "public", RESTRICTED: "restricted", PRIVATE: "curators'"}
+
 
 async def _answer(
-    request: Request, sparql: SparqlQuery, store: AsyncTripleStore, limits: QueryLimits
+    request: Request,
+    sparql: SparqlQuery,
+    datasets: dict[int, AsyncTripleStore],
+    limits: QueryLimits,
 ) -> Response:
+    """``datasets``: the store's datasets by the level of caller each is for; the caller's
+    key (none: anyone) decides which one answers, so no query can reach past its own."""
     form = checked_form(sparql.text)
     result_set = form not in GRAPH_FORMS
     offers = RESULT_SET_TYPES if result_set else GRAPH_TYPES
@@ -41,7 +50,14 @@ async def _answer(
             f"a {form or 'SPARQL'} answer can be sent as {', '.join(offers)}",
             acceptable=list(offers),
         )
-    slot = await _admit(request)
+    slot, level = await _admit(request)
+    store = datasets.get(level)
+    if store is None:
+        slot.release()
+        raise StoreNotConfigured(
+            f"no dataset for {AUDIENCE_NAMES[level]} queries is configured: set "
+            f"HERITAGE_SPARQL_{AUDIENCE_NAMES[level].upper()}_URL"
+        )
     try:
         deadline = asyncio.get_running_loop().time() + limits.timeout_seconds
         answer = await _open_answer(store, sparql, media_type, limits, deadline)
@@ -74,9 +90,10 @@ def _stop_runaway(request: Request) -> None:
         handler("a query ran past its deadline")
 
 
-async def _admit(request: Request) -> Slot:
-    """A gate slot for this request: anonymous callers are capped by address (429 past it);
-    a valid API key is always admitted, an invalid one is a 401."""
+async def _admit(request: Request) -> tuple[Slot, int]:
+    """A gate slot for this request and the level its caller may see: anonymous callers
+    are capped by address (429 past it); a valid API key is always admitted, an invalid one
+    is a 401."""
     gate = getattr(request.app.state, "sparql_gate", None)
     if gate is None:
         settings = getattr(request.app.state, "settings", None)
@@ -87,11 +104,11 @@ async def _admit(request: Request) -> Slot:
     if request.headers.get("authorization") is not None and hasattr(
         request.app.state, "session_factory"
     ):
-        await run_in_threadpool(_authenticate, request)
-        return gate.enter(None)
-    return gate.enter(request.client.host if request.client else "unknown")
+        key = await run_in_threadpool(_authenticate, request)
+        return gate.enter(None), Viewer.of_role(key.role if key else None).level
+    return gate.enter(request.client.host if request.client else "unknown"), PUBLIC
 
 
-def _authenticate(request: Request) -> None:
+def _authenticate(request: Request) -> ApiKey | None:
     with request.app.state.session_factory() as session:
-        current_key(request, session)
+        return authenticate(request, session)

@@ -38,6 +38,13 @@ class QueryTimeout(AppError):
     store_still_working = False
 
 
+class StoreNotConfigured(ServiceUnavailable):
+    """The store has no dataset for the caller's level (an external store configured with
+    its whole-collection dataset only): nothing else may answer them."""
+
+    type_slug, title = "dataset-not-configured", "No dataset is configured for this caller"
+
+
 class FederatedQueryRefused(AppError):
     status, type_slug, title = 400, "federated-query", "This endpoint does not query other servers"
 

@@ -3,6 +3,12 @@
 A thin proxy: the query goes to the store's query endpoint, and its answer comes back in the
 format the client negotiated, produced by the store itself. Choices, and why:
 
+Who sees what
+    Each caller is answered by the dataset of their level: anyone by the public one, a key of
+    any role by the restricted one, curators and admins by the whole collection. Each is a
+    store of its own, holding each graph as its audience may see it (service.graphs.build),
+    so no query shape (``GRAPH ?g``, ``FROM NAMED``, the union default graph, ``DESCRIBE``,
+    property paths) can reach past it (docs/access.md).
 Read-only
     The proxy only ever talks to the store's *query* endpoint, which cannot run updates, so
     nothing sent here can change data. Updates still get a clear 403 problem rather than a
@@ -56,16 +62,18 @@ from service.sparql.protocol import FORM, SPARQL_QUERY, _posted_query, protocol_
 router = APIRouter(tags=["sparql"])
 
 
-async def _triple_store(request: Request) -> AsyncTripleStore:
-    store = getattr(request.app.state, "triple_store", None)
-    if isinstance(store, TripleStore):
-        return store.async_store
-    if isinstance(store, AsyncTripleStore):
-        return store
-    raise _unavailable("no triple store is configured")
+async def _datasets(request: Request) -> dict[int, AsyncTripleStore]:
+    """The store's datasets by the level of caller each answers (service.access.levels)."""
+    datasets = getattr(request.app.state, "sparql_datasets", None)
+    if not datasets:
+        raise _unavailable("no triple store is configured")
+    return {
+        level: store.async_store if isinstance(store, TripleStore) else store
+        for level, store in datasets.items()
+    }
 
 
-TripleStoreDep = Annotated[AsyncTripleStore, Depends(_triple_store)]
+DatasetsDep = Annotated[dict[int, AsyncTripleStore], Depends(_datasets)]
 QueryLimitsDep = Annotated[QueryLimits, Depends(_query_limits)]
 
 
@@ -123,7 +131,7 @@ _DATASET_PARAMETERS: list[dict[str, Any]] = [
         ]
     },
 )
-async def sparql_get(request: Request, store: TripleStoreDep, limits: QueryLimitsDep) -> Response:
+async def sparql_get(request: Request, datasets: DatasetsDep, limits: QueryLimitsDep) -> Response:
     """Run a query given as ``?query=``; the format follows ``Accept``.
 
     SELECT and ASK: `application/sparql-results+json` (default), `…+xml`, `text/csv`,
@@ -131,7 +139,9 @@ async def sparql_get(request: Request, store: TripleStoreDep, limits: QueryLimit
     `application/n-triples`, `application/ld+json`, `application/rdf+xml`. SELECT results
     stop after the row limit, with `X-Result-Truncated: true`.
     """
-    return await _answer(request, protocol_query(request.query_params.multi_items()), store, limits)
+    return await _answer(
+        request, protocol_query(request.query_params.multi_items()), datasets, limits
+    )
 
 
 @router.post(
@@ -160,7 +170,7 @@ async def sparql_get(request: Request, store: TripleStoreDep, limits: QueryLimit
         },
     },
 )
-async def sparql_post(request: Request, store: TripleStoreDep, limits: QueryLimitsDep) -> Response:
+async def sparql_post(request: Request, datasets: DatasetsDep, limits: QueryLimitsDep) -> Response:
     """Run a query sent as a form (``query=``) or as an ``application/sparql-query`` body
     (dataset parameters then in the URL). Formats and limits as for GET."""
-    return await _answer(request, await _posted_query(request), store, limits)
+    return await _answer(request, await _posted_query(request), datasets, limits)

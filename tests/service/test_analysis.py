@@ -33,9 +33,17 @@ def moulding_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return generated.save(tmp_path_factory.mktemp("analysis"), "egg")["mesh"]
 
 
-def _wait_job(client: TestClient, job_id: str, timeout: float = 180) -> dict:  # type: ignore[type-arg]
+def _wait_job(
+    client: TestClient,
+    job_id: str,
+    timeout: float = 180,
+    headers: dict[str, str] | None = None,
+) -> dict:  # type: ignore[type-arg]
+    """``headers``: a key that may see the job (one asked for is its requester's and the
+    curators')."""
+
     def finished() -> dict | None:  # type: ignore[type-arg]
-        job = client.get(f"/jobs/{job_id}").json()
+        job = client.get(f"/jobs/{job_id}", headers=headers).json()
         return job if job["status"] in ("succeeded", "failed") else None
 
     return wait_for(finished, timeout=timeout, interval=0.25, what=f"job {job_id}")  # type: ignore[return-value]

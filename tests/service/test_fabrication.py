@@ -34,7 +34,7 @@ def segmented(client: TestClient, auth: Auth, worker, tmp_path: Path) -> dict[st
         client, auth, generate_moulding(spec).save(tmp_path, "egg")["mesh"], units="mm"
     )
     posted = client.post(f"/scans/{scan_id}/segmentations", headers=auth("fabricator"), json={})
-    job = _wait_job(client, posted.json()["id"])
+    job = _wait_job(client, posted.json()["id"], headers=auth("curator"))
     assert job["status"] == "succeeded" and job["result"]["found"], job
     period = job["result"]["period_mm"]
     return {"scan_id": scan_id, "segmentation_id": job["id"], "period": period}
@@ -44,9 +44,10 @@ def _order(client: TestClient, auth: Auth, role: str = "fabricator", **body: Any
     return client.post("/fabrication-jobs", headers=auth(role), json=body)
 
 
-def _finished(client: TestClient, job_id: str) -> Any:
+def _finished(client: TestClient, job_id: str, auth: Auth) -> Any:
     def done() -> Any:
-        response = client.get(f"/fabrication-jobs/{job_id}")
+        # an order is its fabricator's (and the curators')
+        response = client.get(f"/fabrication-jobs/{job_id}", headers=auth("fabricator"))
         if response.status_code == 200 and response.json()["status"] in ("queued", "running"):
             return None
         return response
@@ -54,10 +55,13 @@ def _finished(client: TestClient, job_id: str) -> Any:
     return wait_for(done, timeout=300, interval=0.5, what=f"fabrication job {job_id}")
 
 
-def _printable_files(client: TestClient, job: dict[str, Any], build_volume: list[float]) -> None:
+def _printable_files(
+    client: TestClient, job: dict[str, Any], build_volume: list[float], auth: Auth
+) -> None:
+    key = auth("fabricator")
     for piece in job["result"]["pieces"]:
         assert piece["validation"]["printable"] is True or piece["role"] == "cast", piece
-        stl = client.get(piece["files"]["stl"])
+        stl = client.get(piece["files"]["stl"], headers=key)
         assert stl.status_code == 200 and stl.headers["content-type"].startswith("model/stl")
         mesh = trimesh.load(io.BytesIO(stl.content), file_type="stl")
         assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
@@ -65,9 +69,11 @@ def _printable_files(client: TestClient, job: dict[str, Any], build_volume: list
         if piece["role"] == "print":
             assert placement(mesh.extents, tuple(build_volume)) is not None  # type: ignore[arg-type]
             assert piece["estimate"]["hours"] > 0 and piece["estimate"]["material_g"] > 0
-        package = zipfile.ZipFile(io.BytesIO(client.get(piece["files"]["3mf"]).content))
+        package = zipfile.ZipFile(
+            io.BytesIO(client.get(piece["files"]["3mf"], headers=key).content)
+        )
         assert "3D/3dmodel.model" in package.namelist()
-        assert client.get(piece["files"]["png"]).content[:8] == b"\x89PNG\r\n\x1a\n"
+        assert client.get(piece["files"]["png"], headers=key).content[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_a_run_with_a_corner_is_printed_in_pieces_that_fit(
@@ -88,7 +94,7 @@ def test_a_run_with_a_corner_is_printed_in_pieces_that_fit(
     )
     assert posted.status_code == 202, posted.text
     assert posted.headers["location"] == f"/fabrication-jobs/{posted.json()['id']}"
-    response = _finished(client, posted.json()["id"])
+    response = _finished(client, posted.json()["id"], auth)
     assert response.status_code == 200, response.text
     job = response.json()
     result = job["result"]
@@ -96,7 +102,7 @@ def test_a_run_with_a_corner_is_printed_in_pieces_that_fit(
     assert result["corner"]["angle_deg"] == 135
     runs = [p for p in result["pieces"] if p["name"].startswith("run")]
     assert len(runs) >= 2  # 140 mm of run cannot lie on a 120 x 100 mm bed with its pins
-    _printable_files(client, job, SMALL_PRINTER)
+    _printable_files(client, job, SMALL_PRINTER, auth)
     workflows = result["workflows"]
     assert workflows["moulds"]["casts"] == 4 and workflows["direct"]["pieces"] >= 2
     assert workflows["direct"]["print_hours"] > workflows["moulds"]["print_hours"]
@@ -123,33 +129,33 @@ def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(
         parameters={"build_volume_mm": [30.0, 80.0, 80.0], "pins": False},
     )
     assert split.status_code == 202, split.text
-    pieces = _finished(client, split.json()["id"]).json()
+    pieces = _finished(client, split.json()["id"], auth).json()
     volumes = [p["volume_mm3"] for p in pieces["result"]["pieces"]]
     assert len(volumes) >= 2
     assert sum(volumes) == pytest.approx(whole["volume_mm3"], rel=1e-3)
-    _printable_files(client, pieces, [30.0, 80.0, 80.0])
+    _printable_files(client, pieces, [30.0, 80.0, 80.0], auth)
 
     mould = _order(
         client, auth, source=source, product="mould", parameters={"mould_box": True, "wall_mm": 8}
     )
-    job = _finished(client, mould.json()["id"]).json()
+    job = _finished(client, mould.json()["id"], auth).json()
     roles = sorted(p["role"] for p in job["result"]["pieces"])
     assert roles == ["cast", "print", "print"]  # negative, master, box
     cavity = job["result"]["mould"]["cavity_mm3"]
     assert cavity == pytest.approx(whole["volume_mm3"], rel=0.01)
-    _printable_files(client, job, [250.0, 210.0, 210.0])
+    _printable_files(client, job, [250.0, 210.0, 210.0], auth)
 
     # undercut ornament: a two-part mould, halves keyed at a parting plane
     two = _order(
         client, auth, source=source, product="mould", parameters={"mould_parts": 2, "wall_mm": 8}
     )
-    halves = _finished(client, two.json()["id"]).json()
+    halves = _finished(client, two.json()["id"], auth).json()
     cast = [p for p in halves["result"]["pieces"] if p["role"] == "cast"]
     assert [p["name"] for p in cast] == ["mould-lower", "mould-upper"]
     assert halves["result"]["mould"]["parts"] == 2 and "parting_y_mm" in halves["result"]["mould"]
     one_piece = next(p for p in job["result"]["pieces"] if p["role"] == "cast")["volume_mm3"]
     assert sum(p["volume_mm3"] for p in cast) == pytest.approx(one_piece, rel=1e-3)
-    _printable_files(client, halves, [250.0, 210.0, 210.0])
+    _printable_files(client, halves, [250.0, 210.0, 210.0], auth)
 
 
 def test_a_running_mould_profile_from_a_polyline_and_from_the_scan(
@@ -163,7 +169,7 @@ def test_a_running_mould_profile_from_a_polyline_and_from_the_scan(
         product="profile",
         parameters={"profile": ogee, "profile_thickness_mm": 4.0},
     )
-    job = _finished(client, given.json()["id"]).json()
+    job = _finished(client, given.json()["id"], auth).json()
     [plate] = job["result"]["pieces"]
     # the polyline is in mm whatever the scan's units; a scan in cm is cut 10 x larger
     in_cm = _order(
@@ -173,15 +179,17 @@ def test_a_running_mould_profile_from_a_polyline_and_from_the_scan(
         product="profile",
         parameters={"scan_units": "cm"},
     )
-    points_cm = np.asarray(_finished(client, in_cm.json()["id"]).json()["result"]["profile_points"])
+    points_cm = np.asarray(
+        _finished(client, in_cm.json()["id"], auth).json()["result"]["profile_points"]
+    )
     assert plate["size_mm"][2] == pytest.approx(4.0)
-    _printable_files(client, job, [250.0, 210.0, 210.0])
+    _printable_files(client, job, [250.0, 210.0, 210.0], auth)
     cut = _order(client, auth, source={"scan_id": segmented["scan_id"]}, product="profile")
-    job = _finished(client, cut.json()["id"]).json()
+    job = _finished(client, cut.json()["id"], auth).json()
     points = np.asarray(job["result"]["profile_points"])
     assert len(points) >= 4 and np.ptp(points[:, 1]) > 40  # the moulding's height
     assert np.ptp(points_cm[:, 1]) == pytest.approx(10 * np.ptp(points[:, 1]), rel=0.01)
-    _printable_files(client, job, [250.0, 210.0, 210.0])
+    _printable_files(client, job, [250.0, 210.0, 210.0], auth)
 
 
 def test_orders_that_cannot_print_are_refused_with_a_reason(
@@ -214,8 +222,8 @@ def test_orders_that_cannot_print_are_refused_with_a_reason(
         client, auth, source=motif, product="pieces", parameters={"build_volume_mm": [4, 4, 4]}
     )
     assert tiny.status_code == 202
-    refused = _finished(client, tiny.json()["id"])
+    refused = _finished(client, tiny.json()["id"], auth)
     assert refused.status_code == 422
     assert "cannot be printed" in refused.json()["detail"] and "slab" in refused.json()["detail"]
-    failed = client.get(f"/jobs/{tiny.json()['id']}").json()
+    failed = client.get(f"/jobs/{tiny.json()['id']}", headers=auth("fabricator")).json()
     assert failed["status"] == "failed" and failed["files"] == []  # nothing half-written

@@ -46,7 +46,7 @@ def test_a_motif_is_cut_from_a_moulding(
     posted = client.post(f"/scans/{scan_id}/segmentations", headers=auth("fabricator"), json={})
     assert posted.status_code == 202, posted.text
     assert posted.headers["location"] == f"/jobs/{posted.json()['id']}"
-    job = _wait_job(client, posted.json()["id"])
+    job = _wait_job(client, posted.json()["id"], headers=auth("curator"))
     assert job["status"] == "succeeded", job
     result = job["result"]
     assert result["found"] is True and result["confidence"] > 0.5
@@ -57,7 +57,7 @@ def test_a_motif_is_cut_from_a_moulding(
     assert len(result["repetitions_mm"]) >= 4
     files = {f["name"] for f in job["files"]}
     assert {"motif.ply", "motif.stl", "preview.png", "segmentation.json"} <= files
-    stl = client.get(f"/jobs/{job['id']}/files/motif.stl")
+    stl = client.get(f"/jobs/{job['id']}/files/motif.stl", headers=auth("curator"))
     assert stl.status_code == 200
     motif = trimesh.load(io.BytesIO(stl.content), file_type="stl")
     extent = np.ptp(motif.vertices @ np.asarray(truth["axis"]["direction"]))
@@ -76,7 +76,7 @@ def test_no_motif_is_claimed_on_a_plain_moulding(
     plain = generate_moulding(MouldingSpec(pattern="plain", target_vertices=8_000, seed=3))
     scan_id = _ready_scan(client, auth, plain.save(tmp_path, "plain")["mesh"])
     posted = client.post(f"/scans/{scan_id}/segmentations", headers=auth("researcher"), json={})
-    job = _wait_job(client, posted.json()["id"])
+    job = _wait_job(client, posted.json()["id"], headers=auth("curator"))
     assert job["status"] == "succeeded"
     assert job["result"]["found"] is False and job["result"]["confidence"] < 0.5
     assert job["result"]["message"]
@@ -97,12 +97,12 @@ def test_paint_peeling_job(
         f"/scans/{scan_id}/enhancements", headers=auth("curator"), json={"preset": "strong"}
     )
     assert posted.status_code == 202, posted.text
-    job = _wait_job(client, posted.json()["id"])
+    job = _wait_job(client, posted.json()["id"], headers=auth("curator"))
     assert job["status"] == "succeeded", job
     assert job["result"]["scales"] >= 2 and job["result"]["displacement_mm"]["max"] > 0
     files = {f["name"] for f in job["files"]}
     assert {"enhanced.ply", "before.png", "after.png"} <= files
-    ply = client.get(f"/jobs/{job['id']}/files/enhanced.ply")
+    ply = client.get(f"/jobs/{job['id']}/files/enhanced.ply", headers=auth("curator"))
     enhanced = trimesh.load(io.BytesIO(ply.content), file_type="ply", process=False)
     assert len(enhanced.vertices) == len(painted.vertices)
     # every coefficient 1 gives the scan back
@@ -111,7 +111,7 @@ def test_paint_peeling_job(
         headers=auth("curator"),
         json={"coefficients": [1.0] * job["result"]["scales"]},
     )
-    done = _wait_job(client, identity.json()["id"])
+    done = _wait_job(client, identity.json()["id"], headers=auth("curator"))
     assert done["status"] == "succeeded"
     assert done["result"]["displacement_mm"]["max"] < 1e-6
 
@@ -143,6 +143,8 @@ def test_bad_restoration_requests_are_refused(
         response = client.post(f"/scans/{scan_id}/enhancements", headers=key, json=body)
         assert response.status_code == 422, (body, response.text)
     assert (
-        client.get("/jobs", params={"scan_id": scan_id, "kind": "segmentation"}).json()["total"]
+        client.get(
+            "/jobs", params={"scan_id": scan_id, "kind": "segmentation"}, headers=auth("curator")
+        ).json()["total"]
         == 0
     )

@@ -75,9 +75,10 @@ def collection(client, auth, tmp_path):  # type: ignore[no-untyped-def]
             neighbours=[],
             status=status,
         )
-        state.triple_store.put_graph(
-            f"{base}assignments/test-{n}", graph.serialize(format="nt", encoding="utf-8")
-        )
+        for dataset in state.sparql_datasets.values():  # guesses about a public scan
+            dataset.put_graph(
+                f"{base}assignments/test-{n}", graph.serialize(format="nt", encoding="utf-8")
+            )
     return {
         "buck": buck,
         "mould": mould,

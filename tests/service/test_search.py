@@ -63,9 +63,11 @@ def _search(client: TestClient, auth: Auth, path: Path, role: str = "researcher"
         )
 
 
-def _results(client: TestClient, search_id: str, **params: object) -> dict:  # type: ignore[type-arg]
+def _results(client: TestClient, search_id: str, headers: dict[str, str], **params: object) -> dict:  # type: ignore[type-arg]
+    """``headers``: a key that may see the search (its researcher's, or a curator's)."""
+
     def ready() -> dict | None:  # type: ignore[type-arg]
-        response = client.get(f"/searches/{search_id}", params=params)
+        response = client.get(f"/searches/{search_id}", params=params, headers=headers)
         if response.status_code == 202:
             return None
         assert response.status_code == 200, response.text
@@ -88,7 +90,7 @@ def test_search_by_mesh_ranks_the_collection_and_keeps_nothing(
     assert search["stored"] is False and posted.headers["location"] == f"/searches/{search['id']}"
 
     # descriptor ranking in the API process
-    by_d2 = _results(client, search["id"], method="d2", k=2)
+    by_d2 = _results(client, search["id"], auth("curator"), method="d2", k=2)
     assert by_d2["search_id"] == search["id"] and by_d2["method"] == "d2"
     assert len(by_d2["items"]) == 2 and by_d2["rerank"] is None
     assert {i["scan_id"] for i in by_d2["items"]} <= set(scans.values())
@@ -111,7 +113,7 @@ def test_search_by_mesh_ranks_the_collection_and_keeps_nothing(
     egg = next(i for i in aligned["items"] if i["scan_id"] == scans["egg"])
     assert egg["links"]["object"].startswith("/objects/")
     # the query's own best view is served; the mesh itself is gone, and no scan was added
-    view = client.get(aligned["links"]["query_best_view"])
+    view = client.get(aligned["links"]["query_best_view"], headers=auth("curator"))
     assert view.status_code == 200 and view.content[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list((settings.blob_root / "queries").glob("*"))
     assert client.get("/scans").json()["total"] == total_before
@@ -172,7 +174,7 @@ def test_search_with_store_adds_an_analysed_scan(
         return items[0] if items else None
 
     job = wait_for(analysed, timeout=120, interval=0.25, what="the analysis after ingest")
-    assert _wait_job(client, job["id"])["status"] == "succeeded"  # type: ignore[index]
+    assert _wait_job(client, job["id"], headers=auth("curator"))["status"] == "succeeded"  # type: ignore[index]
     assert client.get(body["links"]["results"]).status_code == 200
 
 
@@ -194,8 +196,8 @@ def test_bad_searches_are_refused_and_leave_nothing(
     broken.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n")
     posted = _search(client, auth, broken)
     assert posted.status_code == 202, posted.text
-    _wait_job(client, posted.json()["id"])
-    failed = client.get(f"/searches/{posted.json()['id']}")
+    _wait_job(client, posted.json()["id"], headers=auth("curator"))
+    failed = client.get(f"/searches/{posted.json()['id']}", headers=auth("curator"))
     assert failed.status_code == 422 and "usable mesh" in failed.json()["detail"]
     assert not list((settings.blob_root / "queries").glob("*"))
     assert not list((settings.blob_root / "staging").glob("*"))

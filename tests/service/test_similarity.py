@@ -20,7 +20,7 @@ def _analysed_scan(client: TestClient, auth: Auth, path: Path) -> str:
     scan_id = upload(client, auth, path).json()["id"]
     assert wait_ingested(client, scan_id)["status"] == "ready"
     job = client.post(f"/scans/{scan_id}/analyses", headers=auth("curator")).json()
-    assert _wait_job(client, job["id"])["status"] == "succeeded"
+    assert _wait_job(client, job["id"], headers=auth("curator"))["status"] == "succeeded"
     return scan_id
 
 
@@ -160,7 +160,7 @@ def test_a_mould_recorded_as_a_moulding_gets_a_kind_suggestion(
     assert wait_ingested(client, scan_id)["status"] == "ready"
     target = _object(client, auth, "ACC-mould", scan_id)  # recorded as a moulding
     job = client.post(f"/scans/{scan_id}/analyses", headers=auth("curator")).json()
-    assert _wait_job(client, job["id"])["status"] == "succeeded"
+    assert _wait_job(client, job["id"], headers=auth("curator"))["status"] == "succeeded"
     analysis = client.get(f"/scans/{scan_id}/analysis").json()["summary"]
     assert analysis["flat_boundary"]["mould_probability"] > 0.5
     kinds = [s for s in client.get(f"/objects/{target}/suggestions").json() if s["facet"] == "kind"]

@@ -1,0 +1,142 @@
+"""Derive every gated row's access from what it belongs to, so the filter in
+`service.access.gate` compares two columns and never walks a chain at read time.
+
+- an object: its record's ``visibility`` and ``embargo_until``;
+- a scan: its own setting, else the most restrictive of its objects (public without any);
+- a job: private to the key that asked for it (a kind that is the requester's); else
+  (the service's own work, an ingest or analysis) its scan's;
+- a job's file: the most restrictive of its job and its own setting;
+- a machine guess: the object or scan it is about.
+
+Row-local parts run before every flush; a change that reaches other rows (an object's
+visibility or its scans) calls `refresh_scans` / `refresh_about_object`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from service.access.levels import OPEN, PRIVATE, Access, most_restrictive, own_access
+from service.assignments.models import AttributeAssignment
+from service.jobs.kinds import JOB_KINDS
+from service.jobs.models import Job, JobFile
+from service.objects.models import HeritageObject, ObjectScan
+from service.scans.models import Scan
+
+# Core tables: reads below must see every row, whoever the session's viewer is.
+_objects, _scans = HeritageObject.__table__, Scan.__table__
+_jobs, _files = Job.__table__, JobFile.__table__
+_links, _guesses = ObjectScan.__table__, AttributeAssignment.__table__
+
+
+def _put(row: Any, access: Access) -> None:
+    if row.access_level != access.level or row.public_from != access.public_from:
+        row.access_level, row.public_from = access.level, access.public_from
+
+
+def object_access(record: dict[str, Any]) -> Access:
+    return own_access(record.get("visibility", "public"), record.get("embargo_until")) or OPEN
+
+
+def _access_of(session: Session, table: Any, row_id: str | None) -> Access:
+    if row_id is None:
+        return OPEN
+    query = select(table.c.access_level, table.c.public_from).where(table.c.id == row_id)
+    row = session.execute(query).first()
+    return OPEN if row is None else Access(row[0] or 0, row[1])
+
+
+def scan_access(session: Session, scan_id: str, visibility: str | None, embargo: Any) -> Access:
+    own = own_access(visibility, embargo)
+    if own is not None:
+        return own
+    parents = session.execute(
+        select(_objects.c.access_level, _objects.c.public_from)
+        .join(_links, _links.c.object_id == _objects.c.id)
+        .where(_links.c.scan_id == scan_id)
+    )
+    return most_restrictive(*(Access(level or 0, end) for level, end in parents))
+
+
+def _derive(session: Session, row: Any) -> None:
+    if isinstance(row, HeritageObject):
+        _put(row, object_access(row.record or {}))
+    elif isinstance(row, Scan):
+        _put(row, scan_access(session, row.id, row.visibility, row.embargo_until))
+    elif isinstance(row, Job):
+        kind = JOB_KINDS.get(row.kind)
+        if row.owner_key_id is not None or (kind is not None and kind.owned_by_requester):
+            _put(row, Access(PRIVATE))
+        else:
+            _put(row, _access_of(session, _scans, row.scan_id))
+    elif isinstance(row, JobFile):
+        job = session.get(Job, row.job_id) if row.job_id else None
+        job_access = job.access if job is not None else _access_of(session, _jobs, row.job_id)
+        row.owner_key_id = job.owner_key_id if job is not None else row.owner_key_id
+        _put(row, most_restrictive(job_access, own_access(row.visibility, row.embargo_until)))
+    elif isinstance(row, AttributeAssignment):
+        if row.object_id is not None:
+            _put(row, _access_of(session, _objects, row.object_id))
+        else:
+            _put(row, _access_of(session, _scans, row.scan_id))
+
+
+# jobs before their files, so a file sees its new job's access
+_ORDER = {HeritageObject: 0, Scan: 1, Job: 2, JobFile: 3, AttributeAssignment: 4}
+
+
+def derive_pending(session: Session) -> None:
+    rows = [r for r in (*session.new, *session.dirty) if type(r) in _ORDER]
+    with session.no_autoflush:
+        for row in sorted(rows, key=lambda r: _ORDER[type(r)]):
+            _derive(session, row)
+
+
+def refresh_scans(session: Session, scan_ids: Iterable[str]) -> None:
+    """Re-derive these scans (their objects or own setting changed), then everything that
+    inherits from them: their service-run jobs, those jobs' files, the guesses about them."""
+    session.flush()
+    for scan_id in dict.fromkeys(scan_ids):
+        row = session.execute(
+            select(_scans.c.visibility, _scans.c.embargo_until).where(_scans.c.id == scan_id)
+        ).first()
+        if row is None:
+            continue
+        access = scan_access(session, scan_id, row[0], row[1])
+        _set(session, _scans, _scans.c.id == scan_id, access)
+        _set(session, _guesses, _guesses.c.scan_id == scan_id, access)
+        service_jobs = (_jobs.c.scan_id == scan_id) & _jobs.c.owner_key_id.is_(None)
+        _set(session, _jobs, service_jobs, access)
+        files = session.execute(
+            select(_files.c.job_id, _files.c.name, _files.c.visibility, _files.c.embargo_until)
+            .join(_jobs, _jobs.c.id == _files.c.job_id)
+            .where(service_jobs)
+        ).all()
+        for job_id, name, visibility, embargo in files:
+            file_access = most_restrictive(access, own_access(visibility, embargo))
+            where = (_files.c.job_id == job_id) & (_files.c.name == name)
+            _set(session, _files, where, file_access)
+    session.expire_all()  # the ORM rows in the session now read the new columns
+
+
+def refresh_about_object(session: Session, object_id: str, scan_ids: Iterable[str]) -> None:
+    """After an object's record or scan links changed: the guesses about it and the scans it
+    was or is linked to (``scan_ids``: both)."""
+    session.flush()
+    _set(
+        session,
+        _guesses,
+        _guesses.c.object_id == object_id,
+        _access_of(session, _objects, object_id),
+    )
+    refresh_scans(session, scan_ids)
+
+
+def _set(session: Session, table: Any, where: Any, access: Access) -> None:
+    session.execute(
+        update(table).where(where).values(access_level=access.level, public_from=access.public_from)
+    )
