@@ -43,16 +43,21 @@ class Access:
 OPEN = Access()
 
 
-def embargo_end(day: date | datetime | None) -> datetime | None:
-    """An embargo date's end as a UTC instant: public from the start of that day."""
+def embargo_end(day: date | datetime | str | None) -> datetime | None:
+    """An embargo date's end as a UTC instant: public from the start of that day (an ISO
+    date as a record's JSON holds it, or a date)."""
     if day is None:
         return None
+    if isinstance(day, str):
+        day = date.fromisoformat(day)
     if isinstance(day, datetime):
         return day if day.tzinfo else day.replace(tzinfo=UTC)
     return datetime.combine(day, time.min, tzinfo=UTC)
 
 
-def own_access(visibility: str | None, embargo_until: date | datetime | None) -> Access | None:
+def own_access(
+    visibility: str | None, embargo_until: date | datetime | str | None
+) -> Access | None:
     """What a row's own setting says; None when it has none (it inherits)."""
     if visibility is None:
         return None

@@ -5,7 +5,6 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Query, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
-from rdflib import Graph
 
 from service.deps import BlobsDep, CuratorKey, ScansDep, SessionDep, SettingsDep
 from service.errors import (
@@ -18,8 +17,6 @@ from service.errors import (
     UnsupportedMediaType,
     problem_responses,
 )
-from service.graphs.build import build_graph
-from service.graphs.kinds import SCAN
 from service.jobs.schemas import JobOut
 from service.linked_data import NEGOTIATED_RESPONSES, represent
 from service.paging import Limit, Offset, link_pages
@@ -110,7 +107,7 @@ def get_scan(
     return represent(
         request,
         lambda: ScanOut.of(scan, ingest_job_id=job.id if job else None).model_dump(mode="json"),
-        lambda: build_graph(session, settings.base_iri, SCAN, scan_id) or Graph(),
+        lambda: scans.graph(scan_id),
     )
 
 

@@ -5,14 +5,17 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from pydantic import ValidationError
+from rdflib import Graph
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from service.access.gate import viewer_of
 from service.access.inherit import refresh_scans
-from service.access.levels import Visibility, embargo_end
+from service.access.levels import PRIVATE, Visibility, embargo_end
 from service.blobs import BlobStore
 from service.db import after_commit
 from service.errors import Conflict, Invalid, InvalidMesh, NotFound, UnsupportedMediaType
+from service.graphs.build import build_graph
 from service.graphs.kinds import OBJECT, SCAN
 from service.graphs.repository import OutboxRepository
 from service.jobs.dispatch import JobDispatcher
@@ -200,6 +203,13 @@ class ScanService:
         if scan is None:
             raise NotFound(f"no scan {scan_id}")
         return scan
+
+    def graph(self, scan_id: str) -> Graph:
+        """The scan's CRMdig graph as the session's viewer may see it (the files derived from
+        it that they may see)."""
+        viewer = viewer_of(self.session)
+        level = PRIVATE if viewer is None else viewer.level
+        return build_graph(self.session, self.settings.base_iri, SCAN, scan_id, level) or Graph()
 
     def get_with_ingest_job(self, scan_id: str) -> tuple[Scan, Job | None]:
         scan = self.get(scan_id)

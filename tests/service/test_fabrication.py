@@ -108,9 +108,12 @@ def test_a_run_with_a_corner_is_printed_in_pieces_that_fit(
     assert workflows["direct"]["print_hours"] > workflows["moulds"]["print_hours"]
     names = {f["name"] for f in job["files"]}
     assert {"order.3mf", "fabrication.json"} <= names
-    # the printed files join the scan's graph as derived digital objects
-    graph = client.get(f"/scans/{segmented['scan_id']}", headers={"Accept": "text/turtle"}).text
+    # the printed files join the scan's graph as derived digital objects, for those who may
+    # see the order (its fabricator's and the curators'), not for anyone else
+    scan_url = f"/scans/{segmented['scan_id']}"
+    graph = client.get(scan_url, headers=auth("curator") | {"Accept": "text/turtle"}).text
     assert "order.3mf" in graph
+    assert "order.3mf" not in client.get(scan_url, headers={"Accept": "text/turtle"}).text
 
 
 def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(

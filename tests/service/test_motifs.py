@@ -62,9 +62,10 @@ def test_a_motif_is_cut_from_a_moulding(
     motif = trimesh.load(io.BytesIO(stl.content), file_type="stl")
     extent = np.ptp(motif.vertices @ np.asarray(truth["axis"]["direction"]))
     assert abs(extent - truth["period_mm"]) / truth["period_mm"] < 0.05
-    # the motif is a derived file of the scan in the graph
-    graph = client.get(f"/scans/{scan_id}", headers={"Accept": "text/turtle"}).text
-    assert "motif.stl" in graph
+    # the motif is a derived file of the scan in the graph of those who may see the cut
+    turtle = {"Accept": "text/turtle"}
+    assert "motif.stl" in client.get(f"/scans/{scan_id}", headers=auth("curator") | turtle).text
+    assert "motif.stl" not in client.get(f"/scans/{scan_id}", headers=turtle).text
 
 
 def test_no_motif_is_claimed_on_a_plain_moulding(
