@@ -15,7 +15,7 @@ from typing import Any
 import httpx
 from tqdm import tqdm
 
-from demo.records import DemoItem, demo_catalogue
+from demo.records import SCAN_RIGHTS, DemoItem, demo_catalogue
 from synthetic import generate_moulding
 
 __all__ = ["CURATOR_HINT", "DemoError", "DemoSummary", "load_demo"]
@@ -213,7 +213,7 @@ def _load_one(api: _Api, item: DemoItem, summary: DemoSummary) -> None:
         "/scans",
         what,
         files={"file": (item.filename, ply, "application/x-ply")},
-        data={"units": "mm"},
+        data={"units": "mm", **SCAN_RIGHTS},
     )
     scan = api.check(response, what)
     if response.status_code == 201:

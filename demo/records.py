@@ -18,6 +18,17 @@ __all__ = ["DemoItem", "demo_catalogue"]
 
 Kind = Literal["moulding", "buck", "mould", "running-mould"]
 
+#: The demo's rights, as a museum would state them: the objects are out of copyright
+#: (Public Domain Mark), the scans the museum made are CC BY 4.0 with its credit line.
+OBJECT_RIGHTS = {
+    "licence": "https://creativecommons.org/publicdomain/mark/1.0/",
+    "credit_line": "The Regency Town House, Brighton and Hove",
+}
+SCAN_RIGHTS = {
+    "licence": "https://creativecommons.org/licenses/by/4.0/",
+    "rights_holder": "The Regency Town House",
+    "credit_line": "3D scan: The Regency Town House, CC BY 4.0",
+}
 MAKER = {"name": "George Jackson and Sons", "kind": "group"}
 STYLE = "regency"
 
@@ -210,6 +221,10 @@ class _Builder:
             "production_date": {"begin": str(begin), "end": str(end)},
             "materials": materials,
             "storage_location": f"Regency Town House store, bay {bay}, shelf {shelf}",
+            # where the object lies is for the museum's staff; the record is public, and the
+            # object, made two centuries ago, is out of copyright
+            "field_visibility": {"storage_location": "restricted"},
+            "rights": dict(OBJECT_RIGHTS),
         }
         if techniques:
             record["techniques"] = techniques

@@ -18,7 +18,9 @@ from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-__all__ = ["SECURITY_HEADERS", "HttpHabitsMiddleware"]
+from service.access.gate import Gated
+
+__all__ = ["SECURITY_HEADERS", "HttpHabitsMiddleware", "cache_scope"]
 
 SECURITY_HEADERS: tuple[tuple[bytes, bytes], ...] = (
     (b"x-content-type-options", b"nosniff"),
@@ -31,6 +33,23 @@ _NOT_MODIFIED_KEEP = {
     b"etag", b"cache-control", b"content-location", b"date", b"expires", b"vary",
     b"last-modified", b"server-timing", b"link", *(name for name, _ in SECURITY_HEADERS),
 }  # fmt: skip
+
+
+def cache_scope(row: Gated, max_age: int | None = None) -> dict[str, str]:
+    """``Cache-Control`` for a gated row's file: a shared cache may keep it only when anyone
+    may see it."""
+    scope = "public" if row.access_level == 0 and row.owner_key_id is None else "private"
+    return {"Cache-Control": scope if max_age is None else f"{scope}, max-age={max_age}"}
+
+
+def _with_vary_authorization(headers: list[tuple[bytes, bytes]]) -> list[tuple[bytes, bytes]]:
+    # what every answer shows depends on the key it was asked with (service.access)
+    for i, (name, value) in enumerate(headers):
+        if name.lower() == b"vary":
+            if b"authorization" not in value.lower() and value.strip() != b"*":
+                headers[i] = (name, value + b", Authorization")
+            return headers
+    return [*headers, (b"vary", b"Authorization")]
 
 
 def _matches(if_none_match: str, etag: str) -> bool:
@@ -65,6 +84,7 @@ class HttpHabitsMiddleware:
                 headers = list(message.get("headers", []))
                 present = {name.lower() for name, _ in headers}
                 headers += [h for h in SECURITY_HEADERS if h[0] not in present]
+                headers = _with_vary_authorization(headers)
                 etag = next((v.decode("latin-1") for n, v in headers if n.lower() == b"etag"), None)
                 fresh = conditional is not None and etag is not None and _matches(conditional, etag)
                 if message["status"] == 200 and fresh:

@@ -9,6 +9,7 @@ from collections.abc import Iterable
 from rdflib import Graph, Literal, Node, URIRef
 
 from ontology.mapping.iris import E22_HUMAN_MADE_OBJECT, P4_HAS_TIME_SPAN, _id_in, _root, object_iri
+from ontology.mapping.rights import rights_of
 from ontology.namespaces import CRM, CRMDIG, HER, RDF, RDFS, XSD
 from ontology.records import (
     DateRange,
@@ -231,6 +232,7 @@ def graph_to_record(graph: Graph, *, base: str, object_id: str) -> ObjectRecord:
         ),
         made_from=made_from,
         scans=_scan_links(graph, obj, root),
+        rights=rights_of(graph, obj),
     )
 
 

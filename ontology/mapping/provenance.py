@@ -20,8 +20,10 @@ from ontology.mapping.iris import (
     scan_iri,
     software_iri,
 )
+from ontology.mapping.rights import add_rights
 from ontology.mapping.to_graph import _add_named, _add_time_span
 from ontology.namespaces import CRM, CRMDIG, HER, RDF, XSD, bind_all
+from ontology.records import Rights
 
 ReviewStatus = TypingLiteral["pending", "accepted", "rejected"]
 REVIEW_STATUSES: tuple[str, ...] = ("pending", "accepted", "rejected")
@@ -50,7 +52,14 @@ def _add_software(graph: Graph, base: str, version: str) -> URIRef:
 
 
 def scan_graph(
-    *, base: str, scan_id: str, filename: str, sha256: str, media_type: str, size_bytes: int
+    *,
+    base: str,
+    scan_id: str,
+    filename: str,
+    sha256: str,
+    media_type: str,
+    size_bytes: int,
+    rights: Rights | None = None,
 ) -> Graph:
     """The graph of one uploaded scan file: a CRMdig ``D9_Data_Object``.
 
@@ -68,6 +77,8 @@ def scan_graph(
         What kind of file it is (``her:mediaType``), e.g. ``model/stl`` or ``ply``.
     size_bytes : int
         The file's length (``her:byteSize``).
+    rights : Rights, optional
+        The scan's licence, holder and credit line (`ontology.mapping.rights`).
 
     Returns
     -------
@@ -92,6 +103,8 @@ def scan_graph(
         graph.add((node, CRM.P2_has_type, HER[type_slug]))
     graph.add((scan, HER.mediaType, Literal(media_type)))
     graph.add((scan, HER.byteSize, Literal(size_bytes, datatype=XSD.nonNegativeInteger)))
+    if rights is not None:
+        add_rights(graph, scan, rights, base)
     return graph
 
 

@@ -22,6 +22,7 @@ from ontology.mapping.iris import (
     place_iri,
     scan_iri,
 )
+from ontology.mapping.rights import add_rights
 from ontology.namespaces import CRM, CRMDIG, HER, RDF, RDFS, XSD, bind_all
 from ontology.records import (
     Maker,
@@ -204,6 +205,8 @@ def record_to_triples(record: ObjectRecord, *, base: str, object_id: str) -> lis
 
     for link in record.scans:
         _add_digitization(graph, obj, link, base)
+    if record.rights is not None:
+        add_rights(graph, obj, record.rights, base)
     return graph
 
 

@@ -10,8 +10,9 @@ from fastapi import APIRouter, Body, Response, status
 from fastapi.responses import FileResponse
 
 from service.analyses.schemas import AnalysisOut, AnalysisRequest
-from service.deps import AnalysesDep, AnalystKey, BlobsDep, SessionDep
+from service.deps import AnalysesDep, AnalystKey, BlobsDep, JobsDep, SessionDep
 from service.errors import Conflict, Forbidden, NotFound, Unauthorized, problem_responses
+from service.http_habits import cache_scope
 from service.jobs.schemas import JobOut
 
 router = APIRouter(prefix="/scans", tags=["analysis"])
@@ -73,15 +74,16 @@ def get_analysis(scan_id: str, analyses: AnalysesDep, blobs: BlobsDep) -> Analys
 
 
 def _picture_route(picture: str, media_type: str, doc: str) -> None:
-    def get_picture(scan_id: str, analyses: AnalysesDep, blobs: BlobsDep) -> FileResponse:
+    def get_picture(
+        scan_id: str, analyses: AnalysesDep, jobs: JobsDep, blobs: BlobsDep
+    ) -> FileResponse:
         job_file = analyses.file(scan_id, picture)
         path = blobs.path(job_file.sha256)
         if not path.is_file():
             raise NotFound(f"the blob of {job_file.name} is missing from the store")
+        headers = {"ETag": f'"{job_file.sha256}"', **cache_scope(job_file, max_age=60)}
         return FileResponse(
-            path,
-            media_type=media_type,
-            headers={"ETag": f'"{job_file.sha256}"', "Cache-Control": "public, max-age=60"},
+            path, media_type=media_type, headers=headers | jobs.licence_headers(job_file)
         )
 
     get_picture.__doc__ = doc

@@ -20,7 +20,7 @@ from ontology.mapping import (
     scan_iri,
 )
 from ontology.namespaces import HER
-from ontology.records import ObjectRecord, withheld_for
+from ontology.records import ObjectRecord, Rights, withheld_for
 from service import __version__
 from service.access.gate import visible
 from service.access.levels import PRIVATE
@@ -90,6 +90,7 @@ def build_graph(
         sha256=scan.sha256,
         media_type=scan.format,
         size_bytes=scan.size_bytes,
+        rights=Rights.model_validate(scan.rights) if scan.rights else None,
     )
     derived = session.execute(
         select(Job, JobFile).join(JobFile, JobFile.job_id == Job.id).where(Job.scan_id == scan.id)

@@ -6,6 +6,7 @@ from fastapi.responses import FileResponse
 from service.deps import BlobsDep, JobsDep, SettingsDep
 from service.errors import NotAcceptable, NotFound, problem_responses
 from service.graphs.build import derived_file_graph
+from service.http_habits import cache_scope
 from service.jobs.models import JobStatus
 from service.jobs.schemas import JobOut, JobPage
 from service.linked_data import NEGOTIATED_RESPONSES, RDF_FORMATS, rdf_response
@@ -65,4 +66,9 @@ def get_job_file(
     path = blobs.path(job_file.sha256)
     if not path.is_file():
         raise NotFound(f"the blob of {name!r} is missing from the store")
-    return FileResponse(path, media_type=job_file.media_type, filename=job_file.name)
+    return FileResponse(
+        path,
+        media_type=job_file.media_type,
+        filename=job_file.name,
+        headers={**jobs.licence_headers(job_file), **cache_scope(job_file)},
+    )

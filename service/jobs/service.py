@@ -13,6 +13,8 @@ from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import JOB_KINDS
 from service.jobs.models import Job, JobFile
 from service.jobs.repository import JobRepository
+from service.rights import licence_headers, rights_of_scan
+from service.scans.models import Scan
 from service.settings import Settings
 
 
@@ -58,6 +60,11 @@ class JobService:
             if job_file.name == name:
                 return job_file
         raise NotFound(f"job {job_id} has no result file {name!r}")
+
+    def licence_headers(self, job_file: JobFile) -> dict[str, str]:
+        """A derived file comes under its scan's licence (a search's query has none)."""
+        scan = self.session.get(Scan, job_file.job.scan_id) if job_file.job.scan_id else None
+        return licence_headers(rights_of_scan(self.session, scan)) if scan else {}
 
     def page(
         self,

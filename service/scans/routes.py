@@ -124,7 +124,8 @@ def get_scan_file(
     scans: ScansDep,
     blobs: BlobsDep,
 ) -> FileResponse:
-    """The original bytes as uploaded. Supports `Range` requests."""
+    """The original bytes as uploaded, with the licence they come under in `Link` (its
+    own, else its object's). Supports `Range` requests."""
     scan = scans.get(scan_id)
     path = blobs.path(scan.sha256)
     if not path.is_file():
@@ -133,7 +134,7 @@ def get_scan_file(
         path,
         media_type=MEDIA_TYPES.get(scan.format, "application/octet-stream"),
         filename=scan.filename,
-        headers={"ETag": f'"{scan.sha256}"'},
+        headers={"ETag": f'"{scan.sha256}"', **scans.licence_headers(scan)},
     )
 
 

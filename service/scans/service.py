@@ -24,6 +24,7 @@ from service.jobs.models import Job, JobStatus
 from service.jobs.repository import JobRepository
 from service.jobs.service import JobService
 from service.objects.repository import ObjectRepository
+from service.rights import licence_headers, rights_of_scan
 from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
 from service.scans.schemas import ScanPatch
@@ -203,6 +204,9 @@ class ScanService:
         if scan is None:
             raise NotFound(f"no scan {scan_id}")
         return scan
+
+    def licence_headers(self, scan: Scan) -> dict[str, str]:
+        return licence_headers(rights_of_scan(self.session, scan))
 
     def graph(self, scan_id: str) -> Graph:
         """The scan's CRMdig graph as the session's viewer may see it (the files derived from

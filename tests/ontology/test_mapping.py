@@ -234,6 +234,41 @@ def test_full_record_round_trips() -> None:
     assert round_trip(record) == record
 
 
+@pytest.mark.parametrize(
+    "rights",
+    [
+        {"licence": "https://creativecommons.org/licenses/by-nc/4.0/", "holder": "A museum",
+         "credit_line": "Courtesy of a museum"},
+        {"licence": "http://rightsstatements.org/vocab/InC/1.0/"},
+        {"licence": "https://creativecommons.org/publicdomain/zero/1.0/",
+         "credit_line": "No rights reserved"},
+    ],
+)  # fmt: skip
+def test_rights_are_an_e30_right_with_its_holder_and_round_trip(rights: dict[str, str]) -> None:
+    record = ObjectRecord.model_validate(MINIMAL | {"rights": rights})
+    graph = record_to_graph(record, base=BASE, object_id="o1")
+    obj = URIRef(f"{BASE}objects/o1")
+    (right,) = graph.objects(obj, CRM.P104_is_subject_to)
+    assert (right, RDF.type, CRM.E30_Right) in graph
+    assert (right, CRM.P2_has_type, URIRef(rights["licence"])) in graph
+    holders = [str(graph.value(h, RDFS.label)) for h in graph.objects(obj, CRM.P105_right_held_by)]
+    assert holders == ([rights["holder"]] if "holder" in rights else [])
+    assert validate(graph).conforms
+    assert round_trip(record) == record
+
+
+def test_access_settings_stay_out_of_the_graph() -> None:
+    """Who may see a record is not a fact about the object: the graph is the same, and the
+    store's datasets decide who reads it (service.graphs.build)."""
+    closed = ObjectRecord.model_validate(
+        MINIMAL | {"visibility": "private", "field_visibility": {"description": "private"}}
+    )
+    opened = ObjectRecord.model_validate(MINIMAL)
+    assert set(record_to_graph(closed, base=BASE, object_id="o1")) == set(
+        record_to_graph(opened, base=BASE, object_id="o1")
+    )
+
+
 def test_a_graph_written_before_the_bounds_were_instants_still_reads() -> None:
     """Graphs in a store not yet rebuilt carry xsd:gYear/gYearMonth/date bounds and no
     qualifiers: they read as the same record (`heritage rdf rebuild` then rewrites them)."""

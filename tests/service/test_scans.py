@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from tests.support import meshes
-from tests.support.real_data import DEMOSTHENES, LAURANA
+from tests.support.real_data import DEMOSTHENES, LAURANA, REAL_RIGHTS
 from tests.support.serve import wait_for
 
 Auth = Callable[[str], dict[str, str]]
@@ -78,12 +78,42 @@ def test_every_format_round_trips_to_ready(client, auth, worker, tmp_path, kind)
     assert report["vertex_count"] == scan["vertex_count"]
 
 
-def test_real_scans_ingest_with_exact_counts(client, auth, worker) -> None:  # type: ignore[no-untyped-def]
+def test_real_scans_ingest_with_exact_counts_and_their_licences(client, auth, worker) -> None:  # type: ignore[no-untyped-def]
     for path, counts in ((LAURANA, (25_160, 50_000)), (DEMOSTHENES, (8_394, 16_719))):
-        scan = wait_ingested(client, upload(client, auth, path, units="mm").json()["id"])
+        rights = REAL_RIGHTS[path.name]
+        uploaded = upload(client, auth, path, units="mm", **rights).json()
+        scan = wait_ingested(client, uploaded["id"])
         assert scan["status"] == "ready"
         assert (scan["vertex_count"], scan["face_count"]) == counts
         assert scan["units"] == "mm" and scan["surface_area"] > 0
+        assert scan["rights"] == {
+            "licence": rights["licence"],
+            "holder": rights["rights_holder"],
+            "credit_line": rights["credit_line"],
+        }
+        download = client.get(f"/scans/{scan['id']}/file")
+        assert download.headers["link"] == f'<{rights["licence"]}>; rel="license"'
+        # in the CRM graph, and in the store's public dataset (written, then read back)
+        turtle = client.get(f"/scans/{scan['id']}", headers={"Accept": "text/turtle"}).text
+        assert "P104_is_subject_to" in turtle and rights["licence"] in turtle
+        stored = client.post(
+            "/sparql",
+            data={
+                "query": "PREFIX crm: <http://www.cidoc-crm.org/cidoc-crm/> "
+                "PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#> SELECT ?licence ?who "
+                f"WHERE {{ <{scan_iri_of(client, scan['id'])}> crm:P104_is_subject_to ?r . "
+                "?r a crm:E30_Right ; crm:P2_has_type ?licence . OPTIONAL { "
+                f"<{scan_iri_of(client, scan['id'])}> crm:P105_right_held_by/rdfs:label ?who }} }}"
+            },
+            headers={"Accept": "application/sparql-results+json"},
+        ).json()["results"]["bindings"]
+        assert [(b["licence"]["value"], b["who"]["value"]) for b in stored] == [
+            (rights["licence"], rights["rights_holder"])
+        ]
+
+
+def scan_iri_of(client: TestClient, scan_id: str) -> str:
+    return f"{client.app.state.settings.base_iri}scans/{scan_id}"  # type: ignore[attr-defined]
 
 
 def test_identical_bytes_give_back_the_same_scan(client, auth, blob_files, tmp_path) -> None:  # type: ignore[no-untyped-def]
