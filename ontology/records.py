@@ -280,9 +280,9 @@ _FIELD_LEVEL = {"restricted": 1, "private": 2}
 def withheld_for(record: ObjectRecord, level: int) -> ObjectRecord:
     """The record as a viewer of ``level`` (0 anyone, 1 any key, 2 curators) sees it: the
     fields it withholds from that level left out, and which fields it withholds with them."""
-    hidden = {f for f, needs in record.field_visibility.items() if _FIELD_LEVEL[needs] > level}
-    if level >= max(_FIELD_LEVEL.values()):
+    if level >= max(_FIELD_LEVEL.values()) or not record.field_visibility:
         return record
+    hidden = {f for f, needs in record.field_visibility.items() if _FIELD_LEVEL[needs] > level}
     empty: dict[str, object] = {
         f: ObjectRecord.model_fields[f].get_default(call_default_factory=True) for f in hidden
     }

@@ -17,6 +17,7 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
+from service.access.inherit import release_embargoes
 from service.access.levels import AUDIENCES, PUBLIC, RESTRICTED
 from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
@@ -25,7 +26,7 @@ from service.blobs import BlobStore
 from service.db import make_engine, make_session_factory
 from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
 from service.fabrication.routes import router as fabrication_router
-from service.graphs.repository import OutboxRepository
+from service.graphs.repository import OutboxRepository, push_after_commit
 from service.graphs.sync import GraphSync
 from service.http_habits import HttpHabitsMiddleware
 from service.jobs.dispatch import JobDispatcher
@@ -63,6 +64,13 @@ class JobSweeper(threading.Thread):
 
     def sweep_once(self) -> int:
         state = self.app.state
+        with state.session_factory() as session:
+            # embargoes that ended: the stored levels and the store's datasets follow
+            push_after_commit(session, state.graph_sync)
+            outbox = OutboxRepository(session)
+            for kind, subject_id in release_embargoes(session):
+                outbox.add(kind, subject_id)
+            session.commit()
         state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS, due_only=True)
         with state.session_factory() as session:
             due = JobService(session, None, state.settings).sweep()

@@ -54,6 +54,9 @@ def _only_what_the_viewer_may_see(state: ORMExecuteState) -> None:
     if viewer is None or viewer.sees_everything or not state.is_select or state.is_column_load:
         return
     level, key_id, now = viewer.level, viewer.key_id, utcnow()
+    # One criterion over the mixin reaches every gated class wherever the statement reads it,
+    # subqueries included (a count's), which a criterion per class of `state.all_mappers`
+    # would miss.
     state.statement = state.statement.options(
         with_loader_criteria(
             Gated,

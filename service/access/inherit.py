@@ -22,6 +22,8 @@ from sqlalchemy.orm import Session
 
 from service.access.levels import OPEN, PRIVATE, Access, most_restrictive, own_access
 from service.assignments.models import AttributeAssignment
+from service.db import utcnow
+from service.graphs.kinds import OBJECT, SCAN
 from service.jobs.kinds import JOB_KINDS
 from service.jobs.models import Job, JobFile
 from service.objects.models import HeritageObject, ObjectScan
@@ -134,6 +136,31 @@ def refresh_about_object(session: Session, object_id: str, scan_ids: Iterable[st
         _access_of(session, _objects, object_id),
     )
     refresh_scans(session, scan_ids)
+
+
+def release_embargoes(session: Session) -> list[tuple[str, str]]:
+    """Re-derive every row whose embargo has ended (reads show it at once; this makes the
+    stored levels and the store's datasets follow): the subjects whose graphs must be pushed
+    again, as (graph kind, id). The caller commits."""
+    now = utcnow()
+    due = (_objects.c.access_level > 0) & (_objects.c.public_from <= now)
+    changed: list[tuple[str, str]] = []
+    for object_id, record in session.execute(select(_objects.c.id, _objects.c.record).where(due)):
+        _set(session, _objects, _objects.c.id == object_id, object_access(record or {}))
+        scans = list(
+            session.scalars(select(_links.c.scan_id).where(_links.c.object_id == object_id))
+        )
+        refresh_about_object(session, object_id, scans)
+        changed += [(OBJECT, object_id), *((SCAN, s) for s in scans)]
+    scans_due = (_scans.c.access_level > 0) & (_scans.c.public_from <= now)
+    files_due = (_files.c.access_level > 0) & (_files.c.public_from <= now)
+    scans = list(session.scalars(select(_scans.c.id).where(scans_due)))
+    scans += session.scalars(
+        select(_jobs.c.scan_id).join(_files, _files.c.job_id == _jobs.c.id).where(files_due)
+    )
+    refresh_scans(session, [s for s in scans if s is not None])
+    changed += [(SCAN, s) for s in scans if s is not None]
+    return list(dict.fromkeys(changed))
 
 
 def _set(session: Session, table: Any, where: Any, access: Access) -> None:

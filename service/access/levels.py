@@ -56,13 +56,19 @@ def embargo_end(day: date | datetime | str | None) -> datetime | None:
 
 
 def own_access(
-    visibility: str | None, embargo_until: date | datetime | str | None
+    visibility: str | None,
+    embargo_until: date | datetime | str | None,
+    now: datetime | None = None,
 ) -> Access | None:
-    """What a row's own setting says; None when it has none (it inherits)."""
+    """What a row's own setting says (at ``now``: past its embargo, public); None when it
+    has none (it inherits)."""
     if visibility is None:
         return None
     level = LEVEL[Visibility(visibility)]
-    return Access(level, embargo_end(embargo_until) if level > PUBLIC else None)
+    end = embargo_end(embargo_until) if level > PUBLIC else None
+    if end is not None and end <= (now or datetime.now(UTC)):
+        return OPEN
+    return Access(level, end)
 
 
 def most_restrictive(*accesses: Access | None) -> Access:

@@ -1,4 +1,5 @@
-"""What each role may do. Reads of the collection need no key at all."""
+"""What each role may do. Reads need no key for what is public; what else a key may see
+is its level's (service.access.levels, docs/access.md)."""
 
 from __future__ import annotations
 

@@ -124,7 +124,10 @@ def list_objects(
     rows, total = objects.page(kind=kind, limit=limit, offset=offset, accession=accession)
     link_pages(request, response, limit=limit, offset=offset, total=total, returned=len(rows))
     return ObjectPage(
-        items=[ObjectOut.of(o, objects.shown(o), base=settings.base_iri) for o in rows],
+        items=[
+            ObjectOut.of(o, record, base=settings.base_iri)
+            for o, record in zip(rows, objects.shown_many(rows), strict=True)
+        ],
         total=total,
         limit=limit,
         offset=offset,

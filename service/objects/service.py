@@ -66,17 +66,25 @@ class ObjectService:
     def shown(self, obj: HeritageObject) -> ObjectRecord:
         """The record as the session's viewer may see it: the fields it withholds from them
         left out, and only the scans they may see listed."""
-        record = ObjectRecord.model_validate(obj.record)
+        return self.shown_many([obj])[0]
+
+    def shown_many(self, objs: Sequence[HeritageObject]) -> list[ObjectRecord]:
+        """`shown` for a page of objects, with one read of the scans they list."""
+        records = [ObjectRecord.model_validate(obj.record) for obj in objs]
         viewer = viewer_of(self.session)
         if viewer is None or viewer.sees_everything:
-            return record
-        record = withheld_for(record, viewer.level)
-        if record.scans:
-            seen = self.objects.existing_scan_ids(s.scan for s in record.scans)  # gated read
-            record = record.model_copy(
-                update={"scans": [s for s in record.scans if s.scan in seen]}
+            return records
+        records = [withheld_for(record, viewer.level) for record in records]
+        listed = {link.scan for record in records for link in record.scans}
+        seen = self.objects.existing_scan_ids(listed)  # a gated read: those they may see
+        return [
+            record
+            if all(link.scan in seen for link in record.scans)
+            else record.model_copy(
+                update={"scans": [link for link in record.scans if link.scan in seen]}
             )
-        return record
+            for record in records
+        ]
 
     def graph(self, obj: HeritageObject) -> Graph:
         return record_to_graph(self.shown(obj), base=self.base, object_id=obj.id)

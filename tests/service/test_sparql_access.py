@@ -7,6 +7,7 @@ not pass for the wrong reason."""
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Callable
 from typing import Any
 
@@ -180,3 +181,32 @@ def test_an_object_made_private_leaves_the_public_dataset(
     assert "An open buck" not in answer(client, {}, query, {})
     assert "An open buck" not in answer(client, auth("researcher"), query, {})
     assert "An open buck" in answer(client, auth("curator"), query, {})
+
+
+def test_an_ended_embargo_opens_the_record_then_its_public_graph(
+    client: TestClient, auth: Auth, session_factory
+) -> None:  # type: ignore[no-untyped-def]
+    from sqlalchemy import text
+
+    record = buck_record("SPQ-9") | {"title": "Buck EMBARGOEND", "embargo_until": "2999-01-01"}
+    created = client.post("/objects", headers=auth("curator"), json=record).json()
+    query = "SELECT * WHERE { ?s ?p ?o FILTER(CONTAINS(STR(?o), 'EMBARGOEND')) }"
+    assert client.get(f"/objects/{created['id']}").status_code == 404
+    assert "EMBARGOEND" not in answer(client, {}, query, {})
+    # the day comes: as if the clock had passed it (the record says yesterday)
+    with session_factory() as session:
+        session.execute(
+            text("UPDATE objects SET public_from = :past, record = :record WHERE id = :id"),
+            {
+                "past": "2001-01-01 00:00:00+00:00",
+                "record": json.dumps(created["record"] | {"embargo_until": "2001-01-01"}),
+                "id": created["id"],
+            },
+        )
+        session.commit()
+    assert client.get(f"/objects/{created['id']}").status_code == 200  # reads: at once
+    assert "EMBARGOEND" not in answer(client, {}, query, {})  # the dataset: at the sweep
+    client.app.state.sweeper.sweep_once()  # type: ignore[attr-defined]
+    assert "EMBARGOEND" in answer(client, {}, query, {})
+    level = client.get(f"/objects/{created['id']}", headers=auth("curator")).json()
+    assert level["record"]["embargo_until"] == "2001-01-01"
