@@ -96,7 +96,11 @@ def populate(database_url: str, rows: int) -> None:
             conn.execute(
                 insert(ObjectScan), [{"object_id": ids[n], "scan_id": ids[n]} for n in batch]
             )
-        if engine.dialect.name == "postgresql":
+    if engine.dialect.name == "postgresql":  # as autovacuum leaves a table that settled
+        with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            conn.execute(text("VACUUM ANALYZE"))
+    else:
+        with engine.begin() as conn:
             conn.execute(text("ANALYZE"))
     engine.dispose()
 

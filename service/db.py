@@ -14,8 +14,6 @@ from sqlalchemy import (
     TypeDecorator,
     create_engine,
     event,
-    func,
-    select,
 )
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
@@ -108,7 +106,10 @@ def _drop_after_commit(session: Session) -> None:
 def fetch_page(
     session: Session, query: Select[Any], *order_by: Any, limit: int, offset: int
 ) -> tuple[Sequence[Any], int]:
-    """One page of ``query`` in a stable order, and the number of rows over all pages."""
-    total = session.scalar(select(func.count()).select_from(query.subquery())) or 0
+    """One page of ``query`` in a stable order, and the number of rows over all pages (those
+    the session's viewer may see: service.access.gate)."""
+    from service.access.gate import count_visible  # the gate's models import this module
+
+    total = count_visible(session, query)
     rows = session.scalars(query.order_by(*order_by).limit(limit).offset(offset)).all()
     return rows, total

@@ -23,23 +23,29 @@ OWN_SETTING = ("scans", "job_files")
 
 
 def upgrade() -> None:
+    # Plain ALTER TABLE ... ADD COLUMN: a batch copy of `scans` on SQLite would cascade.
     for table in GATED:
-        with op.batch_alter_table(table) as batch:
-            batch.add_column(
-                sa.Column("access_level", sa.SmallInteger(), server_default="0", nullable=False)
-            )
-            batch.add_column(
-                sa.Column("public_from", service.db.UTCDateTime(timezone=True), nullable=True)
-            )
-            batch.add_column(sa.Column("owner_key_id", sa.String(length=36), nullable=True))
+        op.add_column(
+            table, sa.Column("access_level", sa.SmallInteger(), server_default="0", nullable=False)
+        )
+        op.add_column(
+            table, sa.Column("public_from", service.db.UTCDateTime(timezone=True), nullable=True)
+        )
+        op.add_column(table, sa.Column("owner_key_id", sa.String(length=36), nullable=True))
     for table in OWN_SETTING:
-        with op.batch_alter_table(table) as batch:
-            batch.add_column(sa.Column("visibility", sa.String(length=16), nullable=True))
-            batch.add_column(
-                sa.Column("embargo_until", service.db.UTCDateTime(timezone=True), nullable=True)
-            )
-    with op.batch_alter_table("scans") as batch:
-        batch.add_column(sa.Column("rights", sa.JSON(), nullable=True))
+        op.add_column(table, sa.Column("visibility", sa.String(length=16), nullable=True))
+        op.add_column(
+            table, sa.Column("embargo_until", service.db.UTCDateTime(timezone=True), nullable=True)
+        )
+    op.add_column("scans", sa.Column("rights", sa.JSON(), nullable=True))
+    for table in GATED:  # the few rows not everyone may see (service.access.gate)
+        op.create_index(
+            f"ix_{table}_hidden",
+            table,
+            ["access_level", "public_from", "owner_key_id"],  # all that `hidden` reads
+            sqlite_where=sa.text("access_level > 0"),
+            postgresql_where=sa.text("access_level > 0"),
+        )
     # Every record and scan so far was public (the default above). The jobs someone asked
     # for become theirs and the curators' (their owner is not known: curators only).
     owned = "('search', 'segmentation', 'enhancement', 'fabrication')"
@@ -51,14 +57,15 @@ def upgrade() -> None:
 
 
 def downgrade() -> None:
-    with op.batch_alter_table("scans") as batch:
-        batch.drop_column("rights")
-    for table in OWN_SETTING:
-        with op.batch_alter_table(table) as batch:
-            batch.drop_column("embargo_until")
-            batch.drop_column("visibility")
+    # Plain ALTER TABLE ... DROP COLUMN (SQLite 3.35+): a batch copy would drop and recreate
+    # `scans`, and SQLite would cascade that drop into every table referring to it.
     for table in GATED:
-        with op.batch_alter_table(table) as batch:
-            batch.drop_column("owner_key_id")
-            batch.drop_column("public_from")
-            batch.drop_column("access_level")
+        op.drop_index(f"ix_{table}_hidden", table_name=table)
+    op.drop_column("scans", "rights")
+    for table in OWN_SETTING:
+        op.drop_column(table, "embargo_until")
+        op.drop_column(table, "visibility")
+    for table in GATED:
+        op.drop_column(table, "owner_key_id")
+        op.drop_column(table, "public_from")
+        op.drop_column(table, "access_level")

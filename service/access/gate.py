@@ -11,13 +11,37 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import ColumnElement, SmallInteger, String, event, false, or_, select
-from sqlalchemy.orm import Mapped, ORMExecuteState, Session, mapped_column, with_loader_criteria
+from sqlalchemy import (
+    ColumnElement,
+    Index,
+    Select,
+    SmallInteger,
+    String,
+    and_,
+    event,
+    false,
+    func,
+    literal_column,
+    or_,
+    select,
+    text,
+)
+from sqlalchemy.orm import (
+    Mapped,
+    ORMExecuteState,
+    Session,
+    declared_attr,
+    mapped_column,
+    with_loader_criteria,
+)
 
 from service.access.levels import Access, Viewer
 from service.db import utcnow
 
 VIEWER = "viewer"  # session.info key
+#: an execution option: run this statement without the viewer's criteria (`count_visible`)
+UNFILTERED = "heritage_unfiltered"
+HIDDEN_INDEX_COLUMNS = ("access_level", "public_from", "owner_key_id")
 
 
 class Gated:
@@ -32,6 +56,20 @@ class Gated:
     @property
     def access(self) -> Access:
         return Access(self.access_level or 0, self.public_from)
+
+    @declared_attr.directive
+    def __table_args__(cls) -> tuple[Index, ...]:
+        # the few rows not everyone may see, with all `hidden` reads: `count_visible` counts
+        # them from the index alone
+        hidden_rows = text("access_level > 0")
+        return (
+            Index(
+                f"ix_{cls.__tablename__}_hidden",  # type: ignore[attr-defined]
+                *HIDDEN_INDEX_COLUMNS,
+                sqlite_where=hidden_rows,
+                postgresql_where=hidden_rows,
+            ),
+        )
 
 
 def set_viewer(session: Session, viewer: Viewer) -> None:
@@ -48,10 +86,24 @@ def visible(columns: Any, level: int, key_id: str | None, now: datetime) -> Colu
     return or_(columns.access_level <= level, columns.public_from <= now, own)
 
 
+def hidden(columns: Any, level: int, key_id: str | None, now: datetime) -> ColumnElement[bool]:
+    """`visible` negated by hand (NOT over a NULL comparison would drop the row)."""
+    return and_(
+        # the partial index's own term, as a literal: a planner uses the index only when the
+        # query's WHERE visibly implies the index's (a bound parameter does not)
+        columns.access_level > literal_column("0"),
+        columns.access_level > level,
+        or_(columns.public_from.is_(None), columns.public_from > now),
+        or_(columns.owner_key_id.is_(None), columns.owner_key_id != (key_id or "")),
+    )
+
+
 @event.listens_for(Session, "do_orm_execute")
 def _only_what_the_viewer_may_see(state: ORMExecuteState) -> None:
     viewer = state.session.info.get(VIEWER)
     if viewer is None or viewer.sees_everything or not state.is_select or state.is_column_load:
+        return
+    if state.execution_options.get(UNFILTERED):
         return
     level, key_id, now = viewer.level, viewer.key_id, utcnow()
     # One criterion over the mixin reaches every gated class wherever the statement reads it,
@@ -75,14 +127,35 @@ def hidden_ids(session: Session, model: type[Gated]) -> frozenset[str]:
         return frozenset()
     table = model.__table__  # type: ignore[attr-defined]
     # A Core select: no ORM entity, so the criteria above do not hide the hidden rows from it.
-    c, now = table.c, utcnow()
-    # `visible` negated by hand: NOT over a NULL comparison would drop the row
-    query = select(c.id).where(
-        c.access_level > viewer.level,
-        or_(c.public_from.is_(None), c.public_from > now),
-        or_(c.owner_key_id.is_(None), c.owner_key_id != (viewer.key_id or "")),
-    )
+    query = select(table.c.id).where(hidden(table.c, viewer.level, viewer.key_id, utcnow()))
     return frozenset(session.scalars(query))
+
+
+def count_visible(session: Session, query: Select[Any]) -> int:
+    """How many rows of ``query`` the session's viewer may see.
+
+    Counted as all of them less the hidden ones when the query reads one gated table alone:
+    a database counts a whole table (or its filtered index) far faster than it tests each
+    row against the viewer, and the hidden rows are few and indexed (`Gated`). Else, the
+    rows the criteria keep."""
+    total = select(func.count()).select_from(query.subquery())
+    viewer = viewer_of(session)
+    froms = query.get_final_froms()
+    entity = query.column_descriptions[0].get("entity") if query.column_descriptions else None
+    single = (
+        isinstance(entity, type)
+        and issubclass(entity, Gated)
+        and len(query.column_descriptions) == 1
+        and len(froms) == 1
+        and froms[0] is entity.__table__  # type: ignore[attr-defined]
+    )
+    if viewer is None or viewer.sees_everything or not single:
+        return session.scalar(total) or 0
+    gone = query.where(hidden(entity, viewer.level, viewer.key_id, utcnow()))
+    unfiltered = {UNFILTERED: True}
+    every = session.scalar(total.execution_options(**unfiltered)) or 0
+    hidden_count = select(func.count()).select_from(gone.subquery())
+    return every - (session.scalar(hidden_count.execution_options(**unfiltered)) or 0)
 
 
 @event.listens_for(Session, "before_flush")
