@@ -7,6 +7,9 @@ x-heritage-env: &heritage-env
   HERITAGE_DATA_DIR: /data
   HERITAGE_EMBEDDED_WORKER: "false"
   HERITAGE_SPARQL_URL: http://triplestore:7878
+  # the collection as signed-in roles and as anyone may see it: a store each (docs/access.md)
+  HERITAGE_SPARQL_RESTRICTED_URL: http://triplestore-restricted:7878
+  HERITAGE_SPARQL_PUBLIC_URL: http://triplestore-public:7878
   HERITAGE_BASE_IRI: http://localhost:8000/
 
 services:
@@ -35,7 +38,7 @@ services:
       timeout: 3s
       retries: 20
 
-  triplestore:
+  triplestore: &triplestore
     # Oxigraph server, from the same image (the oxigraph package ships the binary). A union
     # default graph lets researchers query the whole collection without GRAPH clauses.
     # Oxigraph takes writes from anyone who reaches it: it is on the internal `store`
@@ -50,6 +53,14 @@ services:
       interval: 10s
       timeout: 5s
       retries: 10
+
+  triplestore-restricted:
+    <<: *triplestore
+    volumes: [triples-restricted:/store]
+
+  triplestore-public:
+    <<: *triplestore
+    volumes: [triples-public:/store]
 
   migrate:
     build: .
@@ -70,6 +81,8 @@ services:
       migrate: {condition: service_completed_successfully}
       redis: {condition: service_healthy}
       triplestore: {condition: service_healthy}
+      triplestore-restricted: {condition: service_healthy}
+      triplestore-public: {condition: service_healthy}
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=3)"]
       interval: 10s
@@ -98,6 +111,8 @@ networks:
 
 volumes:
   triples:
+  triples-restricted:
+  triples-public:
   pgdata:
   redisdata:
   blobs:

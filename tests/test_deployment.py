@@ -33,15 +33,24 @@ def test_compose_runs_api_workers_database_and_broker_with_healthchecks() -> Non
     assert services["worker"]["deploy"]["replicas"]
 
 
-def test_only_the_api_reaches_the_triple_store_in_compose() -> None:
+STORES = {"triplestore", "triplestore-restricted", "triplestore-public"}  # docs/access.md
+
+
+def test_only_the_api_reaches_the_triple_stores_in_compose() -> None:
     compose = _compose()
     services = compose["services"]
-    store = services["triplestore"]
-    assert "ports" not in store  # nothing published to the host's network
-    assert store["networks"] == ["store"]
+    for name in STORES:
+        store = services[name]
+        assert "ports" not in store  # nothing published to the host's network
+        assert store["networks"] == ["store"]
+        assert store["volumes"][0].split(":")[1] == "/store"
+    assert len({services[name]["volumes"][0] for name in STORES}) == 3  # a dataset each
     assert compose["networks"]["store"]["internal"] is True
     members = {name for name, service in services.items() if "store" in service.get("networks", [])}
-    assert members == {"triplestore", "api"}
+    assert members == STORES | {"api"}
+    env = compose["x-heritage-env"]
+    assert env["HERITAGE_SPARQL_PUBLIC_URL"] == "http://triplestore-public:7878"
+    assert env["HERITAGE_SPARQL_RESTRICTED_URL"] == "http://triplestore-restricted:7878"
 
 
 def test_compose_commands_are_heritage_commands() -> None:
