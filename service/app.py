@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
 from service.access.inherit import release_embargoes
-from service.access.levels import AUDIENCES, PUBLIC, RESTRICTED
+from service.access.levels import AUDIENCES, PRIVATE, PUBLIC, RESTRICTED
 from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
 from service.audit import AuditMiddleware
@@ -207,9 +207,13 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             checks["database"] = f"error: {type(exc).__name__}"
         checks["blob_store"] = "ok" if app.state.blobs.staging_dir.is_dir() else "missing"
         # Without the store the service still takes writes (the outbox replays them later).
-        store_ok = app.state.triple_store.ping()
         healthy = all(v == "ok" for v in checks.values())
-        checks["triple_store"] = "ok" if store_ok else "unreachable"
+        store_ok = True
+        for level, store in app.state.sparql_datasets.items():  # each audience's dataset
+            answers = store.ping()
+            store_ok &= answers
+            name = "triple_store" if level == PRIVATE else f"triple_store_{AUDIENCES[level]}"
+            checks[name] = "ok" if answers else "unreachable"
         outbox = _outbox_counts(app)
         # dead letters need a person (`heritage rdf status`), but the service still serves
         overall = "ok" if healthy and store_ok and not outbox.get("dead") else "degraded"

@@ -8,6 +8,7 @@ to. A session without a viewer (workers, the CLI, the sweeper) sees everything.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from datetime import datetime
 from typing import Any
 
@@ -131,6 +132,19 @@ def hidden_ids(session: Session, model: type[Gated]) -> frozenset[str]:
     return frozenset(session.scalars(query))
 
 
+def hidden_among(session: Session, model: type[Gated], ids: Iterable[str]) -> set[str]:
+    """Which of these rows the session's viewer may not see (one indexed read)."""
+    viewer = viewer_of(session)
+    wanted = list(ids)
+    if viewer is None or viewer.sees_everything or not wanted:
+        return set()
+    table = model.__table__  # type: ignore[attr-defined]
+    query = select(table.c.id).where(
+        table.c.id.in_(wanted), hidden(table.c, viewer.level, viewer.key_id, utcnow())
+    )
+    return set(session.scalars(query))
+
+
 def count_visible(session: Session, query: Select[Any]) -> int:
     """How many rows of ``query`` the session's viewer may see.
 
@@ -152,10 +166,9 @@ def count_visible(session: Session, query: Select[Any]) -> int:
     if viewer is None or viewer.sees_everything or not single:
         return session.scalar(total) or 0
     gone = query.where(hidden(entity, viewer.level, viewer.key_id, utcnow()))
-    unfiltered = {UNFILTERED: True}
-    every = session.scalar(total.execution_options(**unfiltered)) or 0
     hidden_count = select(func.count()).select_from(gone.subquery())
-    return every - (session.scalar(hidden_count.execution_options(**unfiltered)) or 0)
+    both = select(total.scalar_subquery() - hidden_count.scalar_subquery())  # one round trip
+    return session.scalar(both.execution_options(**{UNFILTERED: True})) or 0
 
 
 @event.listens_for(Session, "before_flush")

@@ -15,12 +15,13 @@ from ontology.mapping import object_iri, record_to_graph
 from ontology.namespaces import CRM, HER
 from ontology.records import ObjectRecord, withheld_for
 from ontology.validation import validate
-from service.access.gate import viewer_of
+from service.access.gate import hidden_among, viewer_of
 from service.errors import Conflict, Invalid, NotFound
 from service.graphs.kinds import OBJECT
 from service.graphs.repository import OutboxRepository
 from service.objects.models import HeritageObject
 from service.objects.repository import ObjectRepository
+from service.scans.models import Scan
 
 
 class InvalidRecord(Invalid):
@@ -76,12 +77,12 @@ class ObjectService:
             return records
         records = [withheld_for(record, viewer.level) for record in records]
         listed = {link.scan for record in records for link in record.scans}
-        seen = self.objects.existing_scan_ids(listed)  # a gated read: those they may see
+        unseen = hidden_among(self.session, Scan, listed)
         return [
             record
-            if all(link.scan in seen for link in record.scans)
+            if not any(link.scan in unseen for link in record.scans)
             else record.model_copy(
-                update={"scans": [link for link in record.scans if link.scan in seen]}
+                update={"scans": [link for link in record.scans if link.scan not in unseen]}
             )
             for record in records
         ]

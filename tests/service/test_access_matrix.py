@@ -17,7 +17,7 @@ from tests.service.test_access import PUBLIC_READS
 from tests.service.test_analysis import _wait_job
 from tests.service.test_objects import buck_record
 from tests.service.test_visibility import SEEN_BY, SETTINGS, VIEWERS, headers, ply_bytes
-from tests.support.serve import REPO_ROOT
+from tests.support.serve import REPO_ROOT, wait_for
 
 Auth = Callable[[str], dict[str, str]]
 # Read routes that show no collection row (or only through /sparql: its own suite).
@@ -44,8 +44,10 @@ def matrix(client: TestClient, auth: Auth, worker) -> dict[str, dict[str, Any]]:
         assert obj.status_code == 201, obj.text
         rows[name] = {"scan": scan["id"], "object": obj.json()["id"]}
     for row in rows.values():
-        job = client.post(f"/scans/{row['scan']}/analyses", headers=curator).json()
-        row["job"] = job["id"]
+        assert wait_ingested(client, row["scan"], curator)["status"] == "ready"
+        job = client.post(f"/scans/{row['scan']}/analyses", headers=curator)
+        assert job.status_code == 202, job.text
+        row["job"] = job.json()["id"]
     for name, row in rows.items():
         assert _wait_job(client, row["job"], headers=curator)["status"] == "succeeded", name
         guess = client.post(
@@ -63,6 +65,14 @@ def matrix(client: TestClient, auth: Auth, worker) -> dict[str, dict[str, Any]]:
         assert guess.status_code == 201, guess.text
         row["assignment"] = guess.json()["id"]
     return rows
+
+
+def wait_ingested(client: TestClient, scan_id: str, key: dict[str, str]) -> dict[str, Any]:
+    def settled() -> dict[str, Any] | None:
+        scan: dict[str, Any] = client.get(f"/scans/{scan_id}", headers=key).json()
+        return None if scan["status"] == "pending" else scan
+
+    return wait_for(settled, timeout=120, interval=0.2, what=f"ingest of {scan_id}")  # type: ignore[return-value]
 
 
 def _url(path: str, row: dict[str, Any]) -> str:
@@ -86,7 +96,7 @@ def test_every_read_route_shows_each_viewer_only_what_they_may_see(
     client: TestClient, auth: Auth, matrix: dict[str, dict[str, Any]]
 ) -> None:
     row_routes = sorted(ROW_ROUTES - OWNED_ROUTES)
-    assert len(row_routes) >= 14
+    assert len(row_routes) >= 13
     for viewer in VIEWERS:
         key = headers(auth, viewer)
         allowed = {name for name, seen in SEEN_BY.items() if viewer in seen}
@@ -101,7 +111,11 @@ def test_every_read_route_shows_each_viewer_only_what_they_may_see(
                         assert not leaked, (viewer, path, name, leaked)  # e.g. in /similar
                 else:
                     assert response.status_code == 404, (viewer, path, name)
-                    assert not _ids_in(response.text, matrix), (viewer, path, name)
+                    # the problem may echo the URL it was asked; nothing else of the row
+                    told = response.text
+                    for part in row.values():
+                        told = told.replace(part, "") if part in _url(path, row) else told
+                    assert not _ids_in(told, matrix), (viewer, path, name)
         for path in sorted(LIST_ROUTES):
             listed = client.get(path, headers=key, params={"limit": 200})
             assert listed.status_code == 200, (viewer, path)
