@@ -19,6 +19,7 @@ class Visibility(StrEnum):
 
 
 LEVEL = {Visibility.public: 0, Visibility.restricted: 1, Visibility.private: 2}
+LEVEL_NAMES = {level: visibility for visibility, level in LEVEL.items()}
 PUBLIC, RESTRICTED, PRIVATE = 0, 1, 2
 #: The store's datasets below the whole collection's (which curators query), by level.
 AUDIENCES = {PUBLIC: "public", RESTRICTED: "restricted"}

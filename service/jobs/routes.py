@@ -1,14 +1,23 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Request, Response
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Request, Response
 from fastapi.responses import FileResponse
 
-from service.deps import BlobsDep, JobsDep, SettingsDep
-from service.errors import NotAcceptable, NotFound, problem_responses
+from service.deps import BlobsDep, CuratorKey, JobsDep, SessionDep, SettingsDep
+from service.errors import (
+    Forbidden,
+    Invalid,
+    NotAcceptable,
+    NotFound,
+    Unauthorized,
+    problem_responses,
+)
 from service.graphs.build import derived_file_graph
 from service.http_habits import cache_scope
 from service.jobs.models import JobStatus
-from service.jobs.schemas import JobOut, JobPage
+from service.jobs.schemas import JobFilePatch, JobOut, JobPage
 from service.linked_data import NEGOTIATED_RESPONSES, RDF_FORMATS, rdf_response
 from service.negotiation import negotiate
 from service.paging import Limit, Offset, link_pages
@@ -37,6 +46,26 @@ def get_job(
     job_id: str,
     jobs: JobsDep,
 ) -> JobOut:
+    return JobOut.of(jobs.get(job_id))
+
+
+@router.patch(
+    "/{job_id}/files/{name}",
+    response_model=JobOut,
+    responses=problem_responses(Unauthorized, Forbidden, Invalid, NotFound),
+)
+def patch_job_file(
+    job_id: str,
+    name: str,
+    session: SessionDep,
+    jobs: JobsDep,
+    _: CuratorKey,
+    patch: Annotated[JobFilePatch, Body()],
+) -> JobOut:
+    """Who may see one result file: its own visibility (or embargo), stricter than its job's
+    or not; `inherit` clears it. The scan's graph follows in each dataset."""
+    jobs.set_file_access(job_id, name, patch)
+    session.commit()  # and the scan's graphs pushed
     return JobOut.of(jobs.get(job_id))
 
 

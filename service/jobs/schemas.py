@@ -1,10 +1,11 @@
 from __future__ import annotations
 
-from datetime import datetime
-from typing import Any
+from datetime import date, datetime
+from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from service.access.levels import LEVEL_NAMES
 from service.jobs.models import Job, JobStatus
 
 
@@ -14,6 +15,29 @@ class JobFileOut(BaseModel):
     size_bytes: int
     sha256: str
     href: str
+    visibility: str | None = Field(
+        default=None, description="The file's own setting; null: as its job"
+    )
+    embargo_until: datetime | None = None
+    access: str = Field(
+        default="public",
+        description="Who may see it now: public, restricted or private (its own or its job's)",
+    )
+
+
+class JobFilePatch(BaseModel):
+    """Who may see one result file (a JSON merge patch); `inherit` or null: as its job."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    visibility: Literal["public", "restricted", "private", "inherit"] | None = None
+    embargo_until: date | None = None
+
+    @model_validator(mode="after")
+    def _says_something(self) -> JobFilePatch:
+        if not self.model_fields_set:
+            raise ValueError("the patch is empty: set visibility or embargo_until")
+        return self
 
 
 class JobOut(BaseModel):
@@ -59,6 +83,9 @@ class JobOut(BaseModel):
                     size_bytes=f.size_bytes,
                     sha256=f.sha256,
                     href=f"/jobs/{job.id}/files/{f.name}",
+                    visibility=f.visibility,
+                    embargo_until=f.embargo_until,
+                    access=LEVEL_NAMES[f.access_level or 0],
                 )
                 for f in job.files
             ],

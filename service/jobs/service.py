@@ -7,12 +7,16 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from service.access.gate import viewer_of
+from service.access.levels import embargo_end
 from service.db import utcnow
-from service.errors import NotFound
+from service.errors import Invalid, NotFound
+from service.graphs.kinds import SCAN
+from service.graphs.repository import OutboxRepository
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.kinds import JOB_KINDS
 from service.jobs.models import Job, JobFile
 from service.jobs.repository import JobRepository
+from service.jobs.schemas import JobFilePatch
 from service.rights import licence_headers, rights_of_scan
 from service.scans.models import Scan
 from service.settings import Settings
@@ -60,6 +64,21 @@ class JobService:
             if job_file.name == name:
                 return job_file
         raise NotFound(f"job {job_id} has no result file {name!r}")
+
+    def set_file_access(self, job_id: str, name: str, patch: JobFilePatch) -> JobFile:
+        job_file = self.file(job_id, name)
+        given = patch.model_fields_set
+        if "visibility" in given:
+            inherit = patch.visibility in (None, "inherit")
+            job_file.visibility = None if inherit else patch.visibility
+        if "embargo_until" in given:
+            job_file.embargo_until = embargo_end(patch.embargo_until)
+        if job_file.embargo_until is not None and job_file.visibility in (None, "public"):
+            raise Invalid("an embargo needs the file's visibility restricted or private")
+        self.session.flush()  # its access is derived before the flush (service.access)
+        if job_file.job.scan_id is not None:
+            OutboxRepository(self.session).add(SCAN, job_file.job.scan_id)
+        return job_file
 
     def licence_headers(self, job_file: JobFile) -> dict[str, str]:
         """A derived file comes under its scan's licence (a search's query has none)."""

@@ -6,11 +6,9 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ontology.records import Rights
-from service.access.levels import Visibility
+from service.access.levels import LEVEL_NAMES, Visibility
 from service.scans.models import Scan, ScanStatus
 from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
-
-LEVEL_NAMES = {0: Visibility.public, 1: Visibility.restricted, 2: Visibility.private}
 
 
 class AccessOut(BaseModel):

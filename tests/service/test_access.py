@@ -45,6 +45,7 @@ PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("POST", "/scans"): Permission.write_collection,
     ("DELETE", "/scans/{scan_id}"): Permission.write_collection,
     ("PATCH", "/scans/{scan_id}"): Permission.write_collection,
+    ("PATCH", "/jobs/{job_id}/files/{name}"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/ingest"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/analyses"): Permission.analyse,
     ("POST", "/objects/{object_id}/suggestions"): Permission.analyse,
@@ -99,6 +100,7 @@ def test_role_table_matches_the_permissions_module() -> None:
 
 def _call(client: TestClient, method: str, path: str, headers: dict[str, str]) -> int:
     url = path.replace("{scan_id}", MISSING).replace("{key_id}", MISSING)
+    url = url.replace("{job_id}", MISSING).replace("{name}", "x")
     url = url.replace("{object_id}", MISSING).replace("{assignment_id}", MISSING)
     if (method, path) == ("POST", "/scans"):
         return client.post(url, headers=headers, files={"file": ("a.ply", b"ply\n")}).status_code

@@ -168,3 +168,36 @@ def test_docs_list_every_read_route_with_its_rule() -> None:
     table = set(re.findall(r"^\| `(?:GET|POST) ([^`]+)` \|", text, re.MULTILINE))
     reads = {path for _, path in PUBLIC_READS}
     assert reads <= table, sorted(reads - table)
+
+
+def test_one_result_file_can_be_closed_and_comes_under_its_scans_licence(
+    client: TestClient, auth: Auth, matrix: dict[str, dict[str, Any]]
+) -> None:
+    row = matrix["public"]
+    file_url = f"/jobs/{row['job']}/files/best-view.png"
+    picture_url = f"/scans/{row['scan']}/views/best.png"
+    assert client.get(file_url).headers["cache-control"].startswith("public")
+    closed = client.patch(file_url, headers=auth("curator"), json={"visibility": "private"})
+    assert closed.status_code == 200, closed.text
+    (best,) = [f for f in closed.json()["files"] if f["name"] == "best-view.png"]
+    assert (best["visibility"], best["access"]) == ("private", "private")
+    for viewer, want in (("anonymous", 404), ("researcher", 404), ("curator", 200)):
+        key = headers(auth, viewer)
+        assert client.get(file_url, headers=key).status_code == want, viewer
+        assert client.get(picture_url, headers=key).status_code == want, viewer
+    assert (
+        client.get(file_url, headers=auth("curator")).headers["cache-control"].startswith("private")
+    )
+    # the rest of the job stays as its scan
+    assert client.get(f"/jobs/{row['job']}/files/thumbnail.png").status_code == 200
+    assert client.patch(file_url, headers=auth("curator"), json={}).status_code == 422
+    client.patch(file_url, headers=auth("curator"), json={"visibility": "inherit"})
+    assert client.get(file_url).status_code == 200
+    # a derived file comes under its scan's licence
+    licence = "https://creativecommons.org/licenses/by-nc/4.0/"
+    patched = client.patch(
+        f"/scans/{row['scan']}", headers=auth("curator"), json={"rights": {"licence": licence}}
+    )
+    assert patched.status_code == 200, patched.text
+    for url in (file_url, picture_url, f"/scans/{row['scan']}/file"):
+        assert client.get(url).headers["link"] == f'<{licence}>; rel="license"', url
