@@ -67,17 +67,21 @@ def build_graph(
         if obj is None or not obj.access.visible_to(level, now):
             return None
         record = withheld_for(ObjectRecord.model_validate(obj.record), level)
-        if record.scans and level < PRIVATE:
-            seen = _visible_scans(session, [link.scan for link in record.scans], level, now)
+        if level < PRIVATE:  # what it names that the audience may not see is left out
+            scans = _visible(session, Scan, [link.scan for link in record.scans], level, now)
+            source = _visible(session, HeritageObject, [record.made_from or ""], level, now)
             record = record.model_copy(
-                update={"scans": [link for link in record.scans if link.scan in seen]}
+                update={
+                    "scans": [link for link in record.scans if link.scan in scans],
+                    "made_from": record.made_from if record.made_from in source else None,
+                }
             )
         return record_to_graph(record, base=base, object_id=obj.id)
     if subject_kind == ASSIGNMENT:
         assignment = session.get(AttributeAssignment, subject_id)
         if assignment is None or not assignment.access.visible_to(level, now):
             return None
-        seen = _visible_scans(session, list(assignment.neighbours), level, now)
+        seen = _visible(session, Scan, list(assignment.neighbours), level, now)
         unseen = frozenset(assignment.neighbours) - seen
         return assignment_graph(base, assignment, unseen)
     scan = session.get(Scan, subject_id)
@@ -101,11 +105,13 @@ def build_graph(
     return graph
 
 
-def _visible_scans(session: Session, scan_ids: list[str], level: int, now: datetime) -> set[str]:
-    if not scan_ids:
+def _visible(
+    session: Session, model: type[Scan | HeritageObject], ids: list[str], level: int, now: datetime
+) -> set[str]:
+    if not any(ids):
         return set()
-    scans = Scan.__table__.c
-    query = select(scans.id).where(scans.id.in_(scan_ids), visible(scans, level, None, now))
+    rows = model.__table__.c
+    query = select(rows.id).where(rows.id.in_(ids), visible(rows, level, None, now))
     return set(session.scalars(query))
 
 

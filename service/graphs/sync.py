@@ -99,17 +99,15 @@ class GraphSync:
         `store_new`): each record as that dataset's audience may see it."""
         rows = list(records)
         linked = {link.scan for _, record in rows for link in record.scans}
+        sources = {record.made_from for _, record in rows if record.made_from}
         now = utcnow()
+        access: dict[str, Access] = {}  # of what the records name (ids are distinct)
         with self.sessions() as session:
-            scans = Scan.__table__.c
-            access = {
-                scan_id: Access(level or 0, end)
-                for scan_id, level, end in session.execute(
-                    select(scans.id, scans.access_level, scans.public_from).where(
-                        scans.id.in_(linked)
-                    )
-                )
-            }
+            for model, ids in ((Scan, linked), (HeritageObject, sources)):
+                table = model.__table__.c
+                named = select(table.id, table.access_level, table.public_from)
+                for row_id, level, end in session.execute(named.where(table.id.in_(ids))):
+                    access[row_id] = Access(level or 0, end)
         quads: dict[int, list[str]] = {level: [] for level in self.datasets}
         for object_id, record in rows:
             # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
@@ -118,13 +116,17 @@ class GraphSync:
                 if not object_access(record.model_dump(mode="json")).visible_to(level, now):
                     continue
                 shown = withheld_for(record, level)
+                source = shown.made_from
                 shown = shown.model_copy(
                     update={
                         "scans": [
                             link
                             for link in shown.scans
                             if access.get(link.scan, Access()).visible_to(level, now)
-                        ]
+                        ],
+                        "made_from": source
+                        if source is None or access.get(source, Access()).visible_to(level, now)
+                        else None,
                     }
                 )
                 quads[level] += [

@@ -31,8 +31,8 @@ class ObjectOut(BaseModel):
     ) -> ObjectOut:
         """``record``: the object's record as its viewer may see it (`ObjectService.shown`)."""
         links = {"self": f"/objects/{obj.id}"}
-        if obj.made_from_id:
-            links["made_from"] = f"/objects/{obj.made_from_id}"
+        if record.made_from:  # as its viewer may see it: a hidden source is not linked
+            links["made_from"] = f"/objects/{record.made_from}"
         return cls(
             id=obj.id,
             iri=str(object_iri(base, obj.id)),

@@ -78,11 +78,16 @@ class ObjectService:
         records = [withheld_for(record, viewer.level) for record in records]
         listed = {link.scan for record in records for link in record.scans}
         unseen = hidden_among(self.session, Scan, listed)
+        sources = {record.made_from for record in records if record.made_from}
+        unseen |= hidden_among(self.session, HeritageObject, sources)  # ids are distinct
         return [
             record
-            if not any(link.scan in unseen for link in record.scans)
+            if not (record.made_from in unseen or any(s.scan in unseen for s in record.scans))
             else record.model_copy(
-                update={"scans": [link for link in record.scans if link.scan not in unseen]}
+                update={
+                    "scans": [link for link in record.scans if link.scan not in unseen],
+                    "made_from": None if record.made_from in unseen else record.made_from,
+                }
             )
             for record in records
         ]

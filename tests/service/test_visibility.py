@@ -218,3 +218,34 @@ def test_upload_fields_are_checked_and_unknown_ones_refused(client: TestClient, 
         )
         assert response.status_code == 422, (fields, response.text)
     assert client.get("/scans", headers=auth("curator")).json()["total"] == 0
+
+
+def test_a_public_record_does_not_name_what_it_was_made_from_when_that_is_hidden(
+    client: TestClient, auth: Auth
+) -> None:
+    from tests.service.test_objects import mould_record
+
+    buck = client.post(
+        "/objects", headers=auth("curator"), json=buck_record("MF-1") | {"visibility": "private"}
+    ).json()
+    mould = client.post("/objects", headers=auth("curator"), json=mould_record(buck["id"], "MF-2"))
+    assert mould.status_code == 201, mould.text
+    mould_id = mould.json()["id"]
+    anonymous = client.get(f"/objects/{mould_id}").json()
+    assert "made_from" not in anonymous["record"] and "made_from" not in anonymous["links"]
+    turtle = client.get(f"/objects/{mould_id}", headers={"Accept": "text/turtle"}).text
+    assert buck["id"] not in turtle
+    query = f"ASK {{ ?production ?p <{buck['iri']}> }}"
+    asked = {
+        viewer: client.post(
+            "/sparql",
+            data={"query": query},
+            headers=headers(auth, viewer) | {"Accept": "application/sparql-results+json"},
+        ).json()["boolean"]
+        for viewer in ("anonymous", "researcher", "curator")
+    }
+    assert asked == {"anonymous": False, "researcher": False, "curator": True}
+    assert (
+        client.get(f"/objects/{mould_id}", headers=auth("curator")).json()["record"]["made_from"]
+        == buck["id"]
+    )
