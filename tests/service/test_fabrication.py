@@ -120,7 +120,8 @@ def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(
     client: TestClient, auth: Auth, segmented: dict[str, Any]
 ) -> None:
     source = {"segmentation_id": segmented["segmentation_id"]}
-    motif = _finished(client, _order(client, auth, source=source, product="motif").json()["id"])
+    ordered = _order(client, auth, source=source, product="motif")
+    motif = _finished(client, ordered.json()["id"], auth)
     assert motif.status_code == 200, motif.text
     [whole] = motif.json()["result"]["pieces"]
     split = _order(

@@ -117,7 +117,7 @@ def test_object_iri_negotiates_rdf(client, auth, media_type) -> None:  # type: i
     response = client.get(f"/objects/{buck['id']}", headers={"Accept": media_type})
     assert response.status_code == 200
     assert response.headers["content-type"].startswith(media_type)
-    assert response.headers["vary"] == "Accept"
+    assert response.headers["vary"] == "Accept, Authorization"  # the key decides what shows
     data = response.content
     if media_type == "application/ld+json":  # its @context is a URL of the service: inline it
         document = response.json()
