@@ -238,7 +238,7 @@ async def search_by_mesh(
     the answer points at `GET /scans/{id}/similar`."""
     received = await receive_upload(request, blobs, settings.max_upload_bytes)
     try:
-        store = _flag(received.fields.get("store"), "store")
+        store = _flag(received.fields.pop("store", None), "store")  # the search's own field
     except Invalid:
         received.staged.discard()
         raise
