@@ -91,6 +91,13 @@ class JobSweeper(threading.Thread):
                 return
 
 
+def _fill_empty_audiences(sync: GraphSync) -> None:
+    try:
+        sync.fill_empty_audiences()
+    except Exception:  # the sweeper and `heritage rdf rebuild` remain
+        log.warning("filling the audiences' datasets failed", exc_info=True)
+
+
 def make_triple_store(settings: Settings) -> TripleStore:
     """The store's whole-collection dataset (what curators query; every graph in full)."""
     if not settings.sparql_url:
@@ -160,6 +167,12 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             app.state.graph_sync.publish_vocabulary()
         except StoreUnavailable:
             log.warning("the triple store is unreachable; the vocabulary is not published yet")
+        else:
+            if not app.state.graph_sync.collection_is_empty():
+                # a store from before the audiences' datasets: fill them, in the background
+                threading.Thread(
+                    target=_fill_empty_audiences, args=(app.state.graph_sync,), daemon=True
+                ).start()
         app.state.sweeper = JobSweeper(app)
         if sweep_jobs:
             app.state.sweeper.start()

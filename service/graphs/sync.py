@@ -228,7 +228,33 @@ class GraphSync:
             session.commit()
             return True
 
-    def rebuild(self) -> RebuildReport:
+    def collection_is_empty(self) -> bool:
+        with self.sessions() as session:
+            return not (
+                session.scalar(select(HeritageObject.id).limit(1))
+                or session.scalar(select(Scan.id).limit(1))
+            )
+
+    def fill_empty_audiences(self) -> list[int]:
+        """Rebuild each audience's dataset that holds no subject's graph while the collection
+        has subjects: a store that predates the datasets, or one whose data was lost. The
+        levels rebuilt."""
+        if self.collection_is_empty():
+            return []
+        empty = [
+            level
+            for level, store in self.datasets.items()
+            if level != PRIVATE
+            and not store.ask(
+                f"ASK {{ GRAPH ?g {{ ?s ?p ?o }} FILTER(?g != <{VOCABULARY_GRAPH}>) }}"
+            )
+        ]
+        if empty:
+            log.warning("rebuilding the empty dataset(s) of level(s) %s from the database", empty)
+            self.rebuild(levels=empty)
+        return empty
+
+    def rebuild(self, levels: Iterable[int] | None = None) -> RebuildReport:
         """Write every graph again from the database, one graph at a time, then remove the
         graphs of subjects the database no longer has.
 
@@ -236,8 +262,10 @@ class GraphSync:
         the store refuses keeps its old content, and a store that goes down mid-way leaves
         every graph either old or new (``StoreUnavailable`` then propagates). The outbox
         entries the rebuild covered are cleared, except a refused subject's, which becomes a
-        dead letter naming the store's reason.
+        dead letter naming the store's reason. With ``levels``, only those datasets are
+        rebuilt and the outbox is left as it is (the others may still miss its changes).
         """
+        chosen = set(self.datasets) if levels is None else set(levels)
         with self.sessions() as session:
             # Entries written after this point describe changes this rebuild may not see.
             last_entry = session.scalar(select(func.max(GraphOutbox.id))) or 0
@@ -249,6 +277,8 @@ class GraphSync:
             subjects += [(SCAN, i) for i in session.scalars(select(Scan.id))]
             subjects += [(ASSIGNMENT, i) for i in session.scalars(select(AttributeAssignment.id))]
         for level, store in self.datasets.items():
+            if level not in chosen:
+                continue
             expected = {VOCABULARY_GRAPH}
             with self.sessions() as session:
                 for kind, subject_id in subjects:
@@ -263,11 +293,13 @@ class GraphSync:
                         report.refused.append((iri, exc.message))
                         refused_subjects[(kind, subject_id)] = f"StoreRejected: {exc}"[:1000]
                         continue
-                    report.written += level == PRIVATE  # a subject counts once
+                    report.written += level == max(chosen)  # a subject counts once
             stale = [iri for iri in self._stored_graphs(store) if iri not in expected]
             for iri in stale:
                 store.delete_graph(iri)
             report.removed += len(stale)
+        if chosen != set(self.datasets):
+            return report
         with self.sessions() as session:
             session.execute(delete(GraphOutbox).where(GraphOutbox.id <= last_entry))
             now = utcnow()

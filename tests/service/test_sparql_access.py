@@ -210,3 +210,19 @@ def test_an_ended_embargo_opens_the_record_then_its_public_graph(
     assert "EMBARGOEND" in answer(client, {}, query, {})
     level = client.get(f"/objects/{created['id']}", headers=auth("curator")).json()
     assert level["record"]["embargo_until"] == "2001-01-01"
+
+
+def test_an_empty_audience_dataset_is_rebuilt_from_the_database(
+    client: TestClient, auth: Auth, collection: dict[str, str]
+) -> None:
+    """A store from before the datasets (or one that lost an audience's data) is filled at
+    start-up from the rows, as `heritage rdf rebuild` would."""
+    sync = client.app.state.graph_sync  # type: ignore[attr-defined]
+    public = sync.datasets[0]
+    public.update("DROP SILENT ALL")
+    query = "SELECT * WHERE { ?s ?p ?o FILTER(CONTAINS(STR(?o), 'An open buck')) }"
+    assert "An open buck" not in answer(client, {}, query, {})
+    assert sync.fill_empty_audiences() == [0]  # the restricted one still had its graphs
+    assert "An open buck" in answer(client, {}, query, {})
+    assert not {m for m in MARKERS.values() if m in answer(client, {}, "SELECT * { ?s ?p ?o }", {})}
+    assert sync.fill_empty_audiences() == []
