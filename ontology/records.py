@@ -277,6 +277,16 @@ class ObjectRecord(_Strict):
 _FIELD_LEVEL = {"restricted": 1, "private": 2}
 
 
+def withheld_from(data: dict[str, object], level: int) -> dict[str, object]:
+    """`withheld_for` on a record's JSON (as stored), before it is validated: a page of
+    records is projected without copying models."""
+    shown = data.get("field_visibility")
+    if level >= max(_FIELD_LEVEL.values()) or not shown or not isinstance(shown, dict):
+        return data
+    hidden = {f for f, needs in shown.items() if _FIELD_LEVEL.get(str(needs), 2) > level}
+    return {k: v for k, v in data.items() if k not in hidden and k != "field_visibility"}
+
+
 def withheld_for(record: ObjectRecord, level: int) -> ObjectRecord:
     """The record as a viewer of ``level`` (0 anyone, 1 any key, 2 curators) sees it: the
     fields it withholds from that level left out, and which fields it withholds with them."""

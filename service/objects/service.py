@@ -13,7 +13,7 @@ from sqlalchemy.orm import Session
 
 from ontology.mapping import object_iri, record_to_graph
 from ontology.namespaces import CRM, HER
-from ontology.records import ObjectRecord, withheld_for
+from ontology.records import ObjectRecord, withheld_from
 from ontology.validation import validate
 from service.access.gate import hidden_among, viewer_of
 from service.errors import Conflict, Invalid, NotFound
@@ -71,11 +71,12 @@ class ObjectService:
 
     def shown_many(self, objs: Sequence[HeritageObject]) -> list[ObjectRecord]:
         """`shown` for a page of objects, with one read of the scans they list."""
-        records = [ObjectRecord.model_validate(obj.record) for obj in objs]
         viewer = viewer_of(self.session)
         if viewer is None or viewer.sees_everything:
-            return records
-        records = [withheld_for(record, viewer.level) for record in records]
+            return [ObjectRecord.model_validate(obj.record) for obj in objs]
+        records = [
+            ObjectRecord.model_validate(withheld_from(obj.record, viewer.level)) for obj in objs
+        ]
         listed = {link.scan for record in records for link in record.scans}
         unseen = hidden_among(self.session, Scan, listed)
         sources = {record.made_from for record in records if record.made_from}
