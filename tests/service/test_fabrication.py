@@ -44,10 +44,10 @@ def _order(client: TestClient, auth: Auth, role: str = "fabricator", **body: Any
     return client.post("/fabrication-jobs", headers=auth(role), json=body)
 
 
-def _finished(client: TestClient, job_id: str, auth: Auth) -> Any:
+def _finished(client: TestClient, job_id: str, auth: Auth, role: str = "fabricator") -> Any:
     def done() -> Any:
-        # an order is its fabricator's (and the curators')
-        response = client.get(f"/fabrication-jobs/{job_id}", headers=auth("fabricator"))
+        # an order is its requester's (and the curators'): ``role`` is who placed it
+        response = client.get(f"/fabrication-jobs/{job_id}", headers=auth(role))
         if response.status_code == 200 and response.json()["status"] in ("queued", "running"):
             return None
         return response
@@ -56,9 +56,13 @@ def _finished(client: TestClient, job_id: str, auth: Auth) -> Any:
 
 
 def _printable_files(
-    client: TestClient, job: dict[str, Any], build_volume: list[float], auth: Auth
+    client: TestClient,
+    job: dict[str, Any],
+    build_volume: list[float],
+    auth: Auth,
+    role: str = "fabricator",
 ) -> None:
-    key = auth("fabricator")
+    key = auth(role)
     for piece in job["result"]["pieces"]:
         assert piece["validation"]["printable"] is True or piece["role"] == "cast", piece
         stl = client.get(piece["files"]["stl"], headers=key)
@@ -133,11 +137,14 @@ def test_pieces_volumes_add_up_and_a_mould_comes_with_its_box(
         parameters={"build_volume_mm": [30.0, 80.0, 80.0], "pins": False},
     )
     assert split.status_code == 202, split.text
-    pieces = _finished(client, split.json()["id"], auth).json()
+    pieces = _finished(client, split.json()["id"], auth, role="curator").json()
     volumes = [p["volume_mm3"] for p in pieces["result"]["pieces"]]
     assert len(volumes) >= 2
     assert sum(volumes) == pytest.approx(whole["volume_mm3"], rel=1e-3)
-    _printable_files(client, pieces, [30.0, 80.0, 80.0], auth)
+    _printable_files(client, pieces, [30.0, 80.0, 80.0], auth, role="curator")
+    # the curator's order is not the fabricator's to see
+    hidden = client.get(f"/fabrication-jobs/{split.json()['id']}", headers=auth("fabricator"))
+    assert hidden.status_code == 404
 
     mould = _order(
         client, auth, source=source, product="mould", parameters={"mould_box": True, "wall_mm": 8}
