@@ -147,15 +147,16 @@ def timed_direct(store: TripleStore, query: str, repeat: int) -> list[float]:
     return times
 
 
-def timed_queries(url: str, query: str, repeat: int) -> list[float]:
+def timed_queries(
+    url: str, query: str, repeat: int, key: dict[str, str] | None = None
+) -> list[float]:
     """Wall times of one query sent `repeat` times as a form POST (SPARQL 1.1 Protocol)."""
     times = []
+    headers = {"Accept": "application/sparql-results+json", **(key or {})}
     with httpx.Client(timeout=60) as client:
         for _ in range(repeat):
             start = time.perf_counter()
-            response = client.post(
-                url, data={"query": query}, headers={"Accept": "application/sparql-results+json"}
-            )
+            response = client.post(url, data={"query": query}, headers=headers)
             response.raise_for_status()
             times.append(time.perf_counter() - start)
     return times
@@ -163,13 +164,25 @@ def timed_queries(url: str, query: str, repeat: int) -> list[float]:
 
 def measure(kind: str, sheet: Path, scratch: Path, objects: int, repeat: int) -> dict[str, object]:
     """Import the sheet into a `heritage serve` on a fresh store of ``kind``; time the queries."""
-    store = STORES[kind](scratch / "oxigraph", timeout_seconds=60, union_default_graph=True).start()
+    options: dict[str, object] = {"timeout_seconds": 60, "union_default_graph": True}
+    # the datasets as deployed (docs/access.md): beside the embedded store's own, or one
+    # `oxigraph serve` each; the import writes each record to every dataset it may enter
+    audiences: dict[str, StoreChild] = {}
+    if kind == "embedded":
+        store = EmbeddedStoreProcess(
+            scratch / "oxigraph", datasets=("public", "restricted"), **options
+        ).start()
+    else:
+        store = STORES[kind](scratch / "oxigraph", **options).start()
+        audiences = {n: STORES[kind](scratch / f"oxigraph-{n}", **options).start()
+                     for n in ("public", "restricted")}  # fmt: skip
     serve = Serve(
         scratch / "data",
         scratch / "serve.log",
         HERITAGE_SPARQL_URL=store.url,
         HERITAGE_EMBEDDED_WORKER="false",
         HERITAGE_SPARQL_MAX_ROWS="100000",
+        **{f"HERITAGE_SPARQL_{n.upper()}_URL": s.url for n, s in audiences.items()},
     )
     direct = TripleStore.for_oxigraph(store.url, timeout_seconds=120)
     try:
@@ -187,11 +200,12 @@ def measure(kind: str, sheet: Path, scratch: Path, objects: int, repeat: int) ->
         count = direct.select("SELECT (COUNT(*) AS ?n) WHERE { GRAPH ?g { ?s ?p ?o } }")
         triple_count = int(count[0]["n"]["value"])
         queries = {}
+        curator = serve.key("curator")  # answered from the whole collection, as `direct`
         for path in sorted((REPO_ROOT / "docs" / "queries").glob("*.rq")):
             query = path.read_text()
-            timed_queries(f"{serve.url}/sparql", query, 2)  # warm both caches
+            timed_queries(f"{serve.url}/sparql", query, 2, curator)  # warm both caches
             d = statistics.median(timed_direct(direct, query, repeat))
-            p = statistics.median(timed_queries(f"{serve.url}/sparql", query, repeat))
+            p = statistics.median(timed_queries(f"{serve.url}/sparql", query, repeat, curator))
             queries[path.stem] = {
                 "direct_p50_ms": round(1000 * d, 1),
                 "sparql_p50_ms": round(1000 * p, 1),
@@ -203,7 +217,8 @@ def measure(kind: str, sheet: Path, scratch: Path, objects: int, repeat: int) ->
     finally:
         direct.close()
         serve.stop()
-        store.stop()
+        for server in (store, *audiences.values()):
+            server.stop()
     return {
         "triples": triple_count,
         "import": {
