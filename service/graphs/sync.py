@@ -22,8 +22,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from ontology.mapping import record_to_triples
 from ontology.records import ObjectRecord, withheld_for
 from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
-from service.access.inherit import object_access
-from service.access.levels import PRIVATE, Access
+from service.access.levels import PRIVATE, Access, own_access
 from service.assignments.models import AttributeAssignment
 from service.db import utcnow
 from service.graphs.build import build_graph
@@ -108,31 +107,34 @@ class GraphSync:
                 named = select(table.id, table.access_level, table.public_from)
                 for row_id, level, end in session.execute(named.where(table.id.in_(ids))):
                     access[row_id] = Access(level or 0, end)
+
+        def seen(row_id: str | None, level: int) -> bool:
+            return row_id is None or access.get(row_id, Access()).visible_to(level, now)
+
         quads: dict[int, list[str]] = {level: [] for level in self.datasets}
         for object_id, record in rows:
             # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
             suffix = f" <{graph_iri(self.base, OBJECT, object_id)}> .\n"
+            own = own_access(record.visibility, record.embargo_until, now) or Access()
+            # by the shown record, kept alive so its id is not reused: most are one for all
+            lines: dict[int, tuple[ObjectRecord, list[str]]] = {}
             for level in self.datasets:
-                if not object_access(record.model_dump(mode="json")).visible_to(level, now):
+                if not own.visible_to(level, now):
                     continue
-                shown = withheld_for(record, level)
-                source = shown.made_from
-                shown = shown.model_copy(
-                    update={
-                        "scans": [
-                            link
-                            for link in shown.scans
-                            if access.get(link.scan, Access()).visible_to(level, now)
-                        ],
-                        "made_from": source
-                        if source is None or access.get(source, Access()).visible_to(level, now)
-                        else None,
-                    }
-                )
-                quads[level] += [
-                    _nt_row(t)[:-3] + suffix
-                    for t in record_to_triples(shown, base=self.base, object_id=object_id)
-                ]
+                shown = withheld_for(record, level)  # the same record when nothing is
+                if not seen(shown.made_from, level) or not all(
+                    seen(link.scan, level) for link in shown.scans
+                ):
+                    shown = shown.model_copy(
+                        update={
+                            "scans": [link for link in shown.scans if seen(link.scan, level)],
+                            "made_from": shown.made_from if seen(shown.made_from, level) else None,
+                        }
+                    )
+                if id(shown) not in lines:
+                    triples = record_to_triples(shown, base=self.base, object_id=object_id)
+                    lines[id(shown)] = (shown, [_nt_row(t)[:-3] + suffix for t in triples])
+                quads[level] += lines[id(shown)][1]
         return [object_id for object_id, _ in rows], {
             level: "".join(lines).encode() for level, lines in quads.items()
         }
