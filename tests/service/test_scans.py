@@ -242,3 +242,27 @@ def test_a_zipped_textured_obj_and_a_textured_glb_ingest_with_colours(
     two = upload(client, auth, meshes.write_textured_obj_zip(tmp_path / "two.zip", extra_obj=True))
     scan = wait_ingested(client, two.json()["id"])
     assert scan["status"] == "rejected" and "exactly one .obj" in scan["reason"]
+
+
+def test_meshes_without_a_surface_are_rejected_with_the_reason(
+    client, auth, worker, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    """Faces that exist but cover nothing: all one point, all on one line, all zero-area
+    triangles (an STL of construction lines). Each is `rejected`, never `ready`."""
+    cases = {
+        "point.off": ("OFF\n3 1 0\n1 1 1\n1 1 1\n1 1 1\n3 0 1 2\n", "one point"),
+        "line.off": ("OFF\n4 2 0\n0 0 0\n1 1 1\n2 2 2\n3 3 3\n3 0 1 2\n3 1 2 3\n", "one line"),
+        "slivers.off": (
+            "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 1\n3 2 3 3\n",
+            "zero area",
+        ),
+    }
+    for name, (text, reason) in cases.items():
+        path = tmp_path / name
+        path.write_text(text)
+        scan = wait_ingested(client, upload(client, auth, path).json()["id"])
+        assert scan["status"] == "rejected", (name, scan)
+        assert reason in scan["reason"], (name, scan["reason"])
+    ok = tmp_path / "triangle.off"
+    ok.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    assert wait_ingested(client, upload(client, auth, ok).json()["id"])["status"] == "ready"

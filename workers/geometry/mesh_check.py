@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["checked_faces", "checked_mesh", "checked_vertices"]
+__all__ = ["checked_faces", "checked_mesh", "checked_vertices", "degenerate_surface"]
 
 
 def checked_vertices(
@@ -139,3 +139,23 @@ def checked_mesh(
     """
     v = checked_vertices(vertices, allow_empty=False)
     return v, checked_faces(faces, len(v), allow_empty=allow_no_faces)
+
+
+def degenerate_surface(vertices: np.ndarray, faces: np.ndarray, surface_area: float) -> str | None:
+    """Why a mesh with faces has no surface to work on, or None when it has one: every
+    vertex one point, every vertex on one line, or every triangle of zero area (a CAD export
+    of construction lines, a scan that collapsed). Ingest rejects such a file with this."""
+    if len(faces) == 0:
+        return None
+    points = np.asarray(vertices, dtype=np.float64)
+    extent = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+    # relative to the mesh's own size: a surface of 1e-12 of its bounding square is none
+    if surface_area > 1e-12 * max(extent, 1e-300) ** 2:
+        return None
+    if extent == 0.0:
+        return f"all {len(points):,} vertices are one point: there is no surface"
+    sample = points[:: max(1, len(points) // 20_000)] - points.mean(axis=0)
+    singular = np.linalg.svd(sample, compute_uv=False)
+    if singular[1] <= 1e-9 * singular[0]:
+        return f"all {len(points):,} vertices lie on one line: there is no surface"
+    return f"all {len(faces):,} triangles have zero area: there is no surface"

@@ -11,6 +11,7 @@ from service.jobs.kinds import ANALYSIS, INGEST
 from service.jobs.models import Job
 from service.scans.models import Scan, ScanStatus
 from workers.celery_app import app
+from workers.geometry.mesh_check import degenerate_surface
 from workers.geometry.mesh_io import MeshFormatError, load_mesh
 from workers.geometry.mesh_stats import describe_mesh
 from workers.runtime import JobContext, JobOutcome, run_job
@@ -28,6 +29,10 @@ def ingest_scan(ctx: JobContext) -> JobOutcome:
         return JobOutcome.failed("The file is not a usable mesh", str(exc))
     ctx.progress(0.6, f"describing {len(mesh.vertices):,} vertices")
     stats = describe_mesh(mesh.vertices, mesh.faces)
+    flat = degenerate_surface(mesh.vertices, mesh.faces, stats.surface_area)
+    if flat is not None:  # nothing any analysis, cut or print could work on
+        scan.status, scan.reason, scan.ingested_at = ScanStatus.rejected, flat, utcnow()
+        return JobOutcome.failed("The file is not a usable mesh", flat)
 
     scan.vertex_count, scan.face_count = stats.vertex_count, stats.face_count
     scan.bbox_min, scan.bbox_max = list(stats.bbox_min), list(stats.bbox_max)
