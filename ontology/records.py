@@ -41,7 +41,45 @@ __all__ = [
 SLUG_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
 _PARTIAL_DATE = re.compile(r"^(\d{4})(?:-(\d{2})(?:-(\d{2}))?)?$")
 
-Text = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1)]
+#: The longest texts and lists a record holds (a 422 past them): a name, title or place; a
+#: description or marks; an identifier (the accession index's width); any list of terms.
+MAX_TEXT, MAX_LONG_TEXT, MAX_IDENTIFIER, MAX_LIST, MAX_SCANS = 500, 20_000, 200, 50, 500
+# C0 controls and the bidirectional overrides, embeddings and isolates: text that would
+# show other than it reads (a right-to-left override hides a name's real order)
+_NEVER = "\x00-\x08\x0b\x0c\x0e-\x1f\x7f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069"
+_FORBIDDEN_IN_LINE = re.compile(f"[{_NEVER}\t\n\r]")
+_FORBIDDEN_IN_TEXT = re.compile(f"[{_NEVER}]")
+
+
+def _plain(pattern: re.Pattern[str]) -> AfterValidator:
+    def check(value: str) -> str:
+        found = pattern.search(value)
+        if found is not None:
+            raise ValueError(
+                f"holds the control or bidirectional character U+{ord(found.group()):04X} at "
+                f"position {found.start()}: remove it"
+            )
+        return value
+
+    return AfterValidator(check)
+
+
+Text = Annotated[
+    str,
+    StringConstraints(strip_whitespace=True, min_length=1, max_length=MAX_TEXT),
+    _plain(_FORBIDDEN_IN_LINE),
+]
+#: a description or marks: lines and tabs allowed
+LongText = Annotated[
+    str,
+    StringConstraints(strip_whitespace=True, min_length=1, max_length=MAX_LONG_TEXT),
+    _plain(_FORBIDDEN_IN_TEXT),
+]
+IdentifierText = Annotated[
+    str,
+    StringConstraints(strip_whitespace=True, min_length=1, max_length=MAX_IDENTIFIER),
+    _plain(_FORBIDDEN_IN_LINE),
+]
 
 
 def _check_slug(value: str) -> str:
@@ -71,7 +109,9 @@ def _check_partial_date(value: str) -> str:
     return value
 
 
-Slug = Annotated[str, StringConstraints(strip_whitespace=True), AfterValidator(_check_slug)]
+Slug = Annotated[
+    str, StringConstraints(strip_whitespace=True, max_length=100), AfterValidator(_check_slug)
+]
 PartialDate = Annotated[
     str, StringConstraints(strip_whitespace=True), AfterValidator(_check_partial_date)
 ]
@@ -81,8 +121,8 @@ def _sorted_unique(values: list[str]) -> list[str]:
     return sorted(set(values))
 
 
-SlugSet = Annotated[list[Slug], AfterValidator(_sorted_unique)]
-TextSet = Annotated[list[Text], AfterValidator(_sorted_unique)]
+SlugSet = Annotated[list[Slug], Field(max_length=MAX_LIST), AfterValidator(_sorted_unique)]
+TextSet = Annotated[list[Text], Field(max_length=MAX_LIST), AfterValidator(_sorted_unique)]
 
 
 def earliest_day(value: str) -> date:
@@ -131,7 +171,7 @@ class _Strict(BaseModel):
 class Identifier(_Strict):
     """An identifier the object carries; ``type`` is an identifier-types slug or free text."""
 
-    value: Text
+    value: IdentifierText
     type: Text = "accession"
 
 
@@ -185,7 +225,7 @@ class Rights(_Strict):
 
     licence: Licence
     holder: Text | None = None
-    credit_line: Text | None = None
+    credit_line: LongText | None = None
 
 
 Visibility = Literal["public", "restricted", "private"]
@@ -231,9 +271,9 @@ class ObjectRecord(_Strict):
 
     kind: Slug
     title: Text
-    identifiers: Annotated[list[Identifier], Field(min_length=1)]
-    description: Text | None = None
-    historical_marks: Text | None = None
+    identifiers: Annotated[list[Identifier], Field(min_length=1, max_length=MAX_LIST)]
+    description: LongText | None = None
+    historical_marks: LongText | None = None
     maker: Maker | None = None
     designer: Maker | None = None  # who designed the form, when that is not the maker
     production_date: DateRange | None = None
@@ -246,7 +286,7 @@ class ObjectRecord(_Strict):
     storage_location: Text | None = None
     installation_locations: TextSet = []
     made_from: Text | None = None
-    scans: Annotated[list[ScanLink], AfterValidator(_scans_by_id)] = []
+    scans: Annotated[list[ScanLink], Field(max_length=MAX_SCANS), AfterValidator(_scans_by_id)] = []
     rights: Rights | None = None
     #: who may see the record: anyone, any key, or curators; until ``embargo_until``, when it
     #: becomes public (an embargo without a visibility means private until then)

@@ -23,6 +23,7 @@ from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
 from service.audit import AuditMiddleware
 from service.blobs import BlobStore
+from service.body_limit import JsonBodyLimitMiddleware
 from service.db import make_engine, make_session_factory
 from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
 from service.fabrication.routes import router as fabrication_router
@@ -194,6 +195,7 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         lifespan=lifespan,
     )
     app.add_middleware(HttpHabitsMiddleware)
+    app.add_middleware(JsonBodyLimitMiddleware, max_bytes=settings.max_json_bytes)
     if settings.cors_origin_list:
         app.add_middleware(
             CORSMiddleware,

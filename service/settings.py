@@ -47,6 +47,11 @@ class Settings(BaseSettings):
     )
 
     max_upload_bytes: int = Field(default=4 * GiB, ge=1)
+    max_json_bytes: int = Field(
+        default=1024**2,
+        ge=1024,
+        description="Largest JSON request body (a record, an order): past it a 413",
+    )
 
     base_iri: str = Field(
         default="http://127.0.0.1:8000/",

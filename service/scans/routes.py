@@ -155,6 +155,7 @@ def patch_scan(
     of an analysed scan; its job is linked as `analysis_job` and in `Location`), who may see
     it and under what licence."""
     job = scans.set_up_axis(scan_id, patch.up_axis) if patch.up_axis is not None else None
+    ingest = scans.set_units(scan_id, patch.units) if patch.units is not None else None
     if patch.model_fields_set & {"visibility", "embargo_until", "rights"}:
         scans.set_access(scan_id, patch)
     session.commit()  # and the job published
@@ -162,6 +163,8 @@ def patch_scan(
     if job is not None:
         out.links["analysis_job"] = f"/jobs/{job.id}"
         response.headers["Location"] = f"/jobs/{job.id}"
+    if ingest is not None:
+        out.links["ingest_job"] = f"/jobs/{ingest.id}"
     return out
 
 

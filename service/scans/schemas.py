@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from ontology.records import Rights
 from service.access.levels import LEVEL_NAMES, Visibility
 from service.scans.models import Scan, ScanStatus
+from workers.geometry.units import DECLARABLE_UNITS
 from workers.geometry.up_axis import UP_AXES, UP_AXIS_CHOICES
 
 
@@ -114,6 +115,12 @@ class ScanPatch(BaseModel):
         "estimate. A change queues a new analysis, so the pictures are drawn upright.",
         json_schema_extra={"enum": list(UP_AXIS_CHOICES)},
     )
+    units: str | None = Field(
+        default=None,
+        description="The length unit of the coordinates; a change ingests the file again "
+        "(its report's units follow)",
+        json_schema_extra={"enum": list(DECLARABLE_UNITS)},
+    )
     visibility: Visibility | Literal["inherit"] | None = Field(
         default=None, description="Who may see the scan; `inherit` (or null): as its objects"
     )
@@ -125,8 +132,17 @@ class ScanPatch(BaseModel):
     @model_validator(mode="after")
     def _says_something(self) -> ScanPatch:
         if not self.model_fields_set:
-            raise ValueError("the patch is empty: set up_axis, visibility, embargo_until or rights")
+            raise ValueError(
+                "the patch is empty: set up_axis, units, visibility, embargo_until or rights"
+            )
         return self
+
+    @field_validator("units")
+    @classmethod
+    def _known_units(cls, value: str | None) -> str | None:
+        if value is not None and value not in DECLARABLE_UNITS:
+            raise ValueError(f"must be one of {', '.join(DECLARABLE_UNITS)}")
+        return value
 
     @field_validator("up_axis")
     @classmethod

@@ -47,6 +47,18 @@ UPLOAD_FIELDS = frozenset(
 )
 
 
+def _same_units(existing: Scan, units: str | None) -> None:
+    """The same bytes again with other units: a 409, not the old units kept silently."""
+    if units is not None and units != existing.declared_units:
+        raise Conflict(
+            f"these bytes are scan {existing.id}, uploaded with units "
+            f"{existing.declared_units or 'unknown'}; to change them send "
+            f'PATCH /scans/{existing.id} {{"units": "{units}"}}',
+            scan_id=existing.id,
+            declared_units=existing.declared_units,
+        )
+
+
 def upload_settings(fields: dict[str, str]) -> ScanPatch:
     """The upload form's visibility, embargo and rights as a scan patch; 422 when invalid."""
     given: dict[str, object] = {
@@ -158,6 +170,7 @@ class ScanService:
         try:
             existing = self.scans.by_sha256(staged.sha256)
             if existing is not None:
+                _same_units(existing, units)
                 return Registered(existing, False, self._ingest_job(existing))
             blob_is_new = staged.commit()
             try:
@@ -186,6 +199,7 @@ class ScanService:
                 existing = self.scans.by_sha256(staged.sha256)
                 if existing is None:
                     raise
+                _same_units(existing, units)
                 return Registered(existing, False, self._ingest_job(existing))
             except BaseException:
                 self.session.rollback()
@@ -237,6 +251,15 @@ class ScanService:
         if scan.status != ScanStatus.ready or jobs.latest_for_scan(scan.id, ANALYSIS.name) is None:
             return None
         return self.jobs.create(ANALYSIS.name, scan_id=scan.id)
+
+    def set_units(self, scan_id: str, units: str) -> Job | None:
+        """Declare the coordinates' unit; a change ingests the file again (published once
+        the caller commits), which is returned."""
+        scan = self.get(scan_id)
+        if units == scan.declared_units:
+            return None
+        scan.declared_units = units
+        return self.reingest(scan_id)
 
     def set_access(self, scan_id: str, patch: ScanPatch) -> None:
         """Set the scan's own visibility, embargo or rights (fields the patch sets; ``null``

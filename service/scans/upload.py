@@ -17,7 +17,9 @@ from workers.geometry.up_axis import UP_AXIS_CHOICES
 
 FILE_FIELD = "file"
 MAX_TEXT_FIELD_BYTES = 64 * 1024
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+# control characters, and the bidirectional overrides, embeddings and isolates that make a
+# name show other than it is ("scan\u202egnp.ply" shows as "scanylp.png")
+_CONTROL = re.compile("[\x00-\x1f\x7f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
 
 
 #: The scan upload's ``up_axis`` field (a search's query mesh has none: it is never shown).
@@ -88,8 +90,8 @@ def check_filename(raw: str) -> str:
         raise Invalid("the file part has an empty filename")
     if "/" in name or "\\" in name or name in {".", ".."} or _CONTROL.search(name):
         raise Invalid(
-            f"the filename {raw!r} must be a plain file name, without '/', '\\', '..' "
-            "or control characters"
+            f"the filename {raw!r} must be a plain file name, without '/', '\\', '..', "
+            "control or bidirectional characters"
         )
     if len(name.encode()) > 255:
         raise Invalid("the filename is longer than 255 bytes")

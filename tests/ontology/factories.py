@@ -65,8 +65,10 @@ def _slugs(rng: random.Random, scheme: str, most: int) -> list[str]:
     return picked
 
 
-def _text(rng: random.Random) -> str:
-    alphabet = string.ascii_letters + string.digits + " ,.'\"-/#éü—東\n"
+def _text(rng: random.Random, lines: bool = False) -> str:
+    """One line of text (a title, a name); with ``lines``, line breaks too (a description):
+    records refuse control characters elsewhere (ontology.records)."""
+    alphabet = string.ascii_letters + string.digits + " ,.'\"-/#éü—東" + ("\n" if lines else "")
     return "x" + "".join(rng.choices(alphabet, k=rng.randint(0, 40))).strip()
 
 
@@ -99,8 +101,8 @@ def varied_record(seed: int) -> ObjectRecord:
         ],
     }
     optional = {
-        "description": lambda: _text(rng),
-        "historical_marks": lambda: _text(rng),
+        "description": lambda: _text(rng, lines=True),
+        "historical_marks": lambda: _text(rng, lines=True),
         "maker": lambda: {"name": rng.choice(PEOPLE), "kind": rng.choice(["group", "person"])},
         "production_date": lambda: rng.choice(
             [
