@@ -24,7 +24,7 @@ from service.assignments.routes import router as assignments_router
 from service.audit import AuditMiddleware
 from service.blobs import BlobStore
 from service.body_limit import JsonBodyLimitMiddleware
-from service.db import make_engine, make_session_factory
+from service.db import make_engine, make_session_factory, utcnow
 from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
 from service.fabrication.routes import router as fabrication_router
 from service.graphs.repository import OutboxRepository, push_after_commit
@@ -212,7 +212,9 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
 
     @app.get("/health", tags=["health"])
     def health() -> JSONResponse:
-        """Liveness and readiness: the database answers and the blob store is writable."""
+        """Liveness and readiness, part by part: the database answers and the blob store is
+        writable (else a 503); the broker takes a connection, each dataset of the triple
+        store answers, and no graph change has waited over ten minutes (else degraded)."""
         checks: dict[str, str] = {}
         try:
             with app.state.engine.connect() as conn:
@@ -220,9 +222,12 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             checks["database"] = "ok"
         except Exception as exc:
             checks["database"] = f"error: {type(exc).__name__}"
-        checks["blob_store"] = "ok" if app.state.blobs.staging_dir.is_dir() else "missing"
-        # Without the store the service still takes writes (the outbox replays them later).
-        healthy = all(v == "ok" for v in checks.values())
+        checks["blob_store"] = app.state.blobs.writable()
+        healthy = all(v == "ok" for v in checks.values())  # else nothing can be kept: a 503
+        # Without the broker or the store the service still serves and takes writes (the
+        # sweeper publishes the jobs, the outbox replays the graphs, later): degraded.
+        checks["broker"] = _broker_check(app)
+        broker_ok = checks["broker"] == "ok"
         store_ok = True
         for level, store in app.state.sparql_datasets.items():  # each audience's dataset
             answers = store.ping()
@@ -230,8 +235,11 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
             name = "triple_store" if level == PRIVATE else f"triple_store_{AUDIENCES[level]}"
             checks[name] = "ok" if answers else "unreachable"
         outbox = _outbox_counts(app)
-        # dead letters need a person (`heritage rdf status`), but the service still serves
-        overall = "ok" if healthy and store_ok and not outbox.get("dead") else "degraded"
+        checks["graph_outbox"] = _outbox_check(app)
+        # dead letters and a stuck outbox need a person (`heritage rdf status`), but the
+        # service still serves
+        settled = not outbox.get("dead") and checks["graph_outbox"] == "ok"
+        overall = "ok" if healthy and store_ok and settled and broker_ok else "degraded"
         return JSONResponse(
             {"status": overall, "checks": checks, "graph_outbox": outbox, "version": __version__},
             status_code=200 if healthy else 503,
@@ -253,6 +261,31 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
 
     _add_problem_schema(app)
     return app
+
+
+#: a graph change older than this still waiting: the outbox is stuck
+OUTBOX_STUCK_SECONDS = 600.0
+
+
+def _broker_check(app: FastAPI) -> str:
+    """``ok`` when the broker takes a connection within two seconds."""
+    try:
+        with app.state.celery.connection_for_write() as connection:
+            connection.ensure_connection(max_retries=1, timeout=2)
+    except Exception as exc:
+        return f"unreachable: {type(exc).__name__}"
+    return "ok"
+
+
+def _outbox_check(app: FastAPI) -> str:
+    try:
+        with app.state.session_factory() as session:
+            oldest = OutboxRepository(session).oldest_pending()
+    except Exception:  # the database check reports the cause
+        return "unknown"
+    if oldest is not None and (utcnow() - oldest).total_seconds() > OUTBOX_STUCK_SECONDS:
+        return f"stuck: a change has waited since {oldest.isoformat(timespec='seconds')}"
+    return "ok"
 
 
 def _outbox_counts(app: FastAPI) -> dict[str, int]:

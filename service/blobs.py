@@ -78,6 +78,20 @@ class BlobStore:
     def exists(self, sha256: str) -> bool:
         return self.path(sha256).is_file()
 
+    def writable(self) -> str:
+        """``ok`` when a file can be written where uploads are staged, else the system's
+        reason (never the path)."""
+        try:
+            fd, name = tempfile.mkstemp(dir=self.staging_dir, prefix="health-")
+            try:
+                os.write(fd, b"ok")
+            finally:
+                os.close(fd)
+                os.unlink(name)
+        except OSError as exc:
+            return f"not writable: {os.strerror(exc.errno) if exc.errno else type(exc).__name__}"
+        return "ok"
+
     def stage(self) -> StagedBlob:
         return StagedBlob(self)
 

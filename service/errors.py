@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -89,6 +90,19 @@ class TooManyRequests(AppError):
 
 class ServiceUnavailable(AppError):
     status, type_slug, title = 503, "unavailable", "A backing service is unavailable"
+
+
+class StorageUnavailable(ServiceUnavailable):
+    type_slug, title = "storage-unavailable", "The file store cannot be written"
+
+    @classmethod
+    def of(cls, exc: OSError) -> StorageUnavailable:
+        """The refusal for a blob store that failed: the system's reason, never its paths."""
+        reason = os.strerror(exc.errno) if exc.errno else type(exc).__name__
+        error = cls(f"the file store cannot be written now ({reason}); nothing was kept, "
+                    "try again later")  # fmt: skip
+        error.headers["Retry-After"] = "30"
+        return error
 
 
 def problem(

@@ -122,6 +122,11 @@ class OutboxRepository:
         query = select(func.count()).select_from(GraphOutbox).where(GraphOutbox.dead_at.is_(None))
         return self.session.scalar(query) or 0
 
+    def oldest_pending(self) -> datetime | None:
+        """When the oldest live entry was written; None when none waits."""
+        query = select(func.min(GraphOutbox.created_at)).where(GraphOutbox.dead_at.is_(None))
+        return self.session.scalar(query)
+
     def counts(self) -> dict[str, int]:
         """``{"pending": live entries, "dead": dead letters}``."""
         dead = GraphOutbox.dead_at.is_not(None)

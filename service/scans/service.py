@@ -14,7 +14,14 @@ from service.access.inherit import refresh_scans
 from service.access.levels import PRIVATE, Visibility, embargo_end
 from service.blobs import BlobStore
 from service.db import after_commit
-from service.errors import Conflict, Invalid, InvalidMesh, NotFound, UnsupportedMediaType
+from service.errors import (
+    Conflict,
+    Invalid,
+    InvalidMesh,
+    NotFound,
+    StorageUnavailable,
+    UnsupportedMediaType,
+)
 from service.graphs.build import build_graph
 from service.graphs.kinds import OBJECT, SCAN
 from service.graphs.repository import OutboxRepository
@@ -172,7 +179,10 @@ class ScanService:
             if existing is not None:
                 _same_units(existing, units)
                 return Registered(existing, False, self._ingest_job(existing))
-            blob_is_new = staged.commit()
+            try:
+                blob_is_new = staged.commit()
+            except OSError as exc:  # the blob store's disk: full, read-only, not ours
+                raise StorageUnavailable.of(exc) from None
             try:
                 scan = self.scans.add(
                     Scan(

@@ -11,7 +11,7 @@ from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.requests import ClientDisconnect, Request
 
 from service.blobs import BlobStore, StagedBlob
-from service.errors import Invalid, PayloadTooLarge, UnsupportedMediaType
+from service.errors import Invalid, PayloadTooLarge, StorageUnavailable, UnsupportedMediaType
 from workers.geometry.units import DECLARABLE_UNITS
 from workers.geometry.up_axis import UP_AXIS_CHOICES
 
@@ -192,6 +192,9 @@ async def receive_upload(request: Request, store: BlobStore, max_bytes: int) -> 
     except (Invalid, PayloadTooLarge):
         receiver.discard()
         raise
+    except OSError as exc:  # the blob store's disk: full, read-only, not ours
+        receiver.discard()
+        raise StorageUnavailable.of(exc) from None
     except Exception as exc:  # the multipart parser's own errors
         receiver.discard()
         raise Invalid(f"the multipart body could not be parsed: {exc}") from None
