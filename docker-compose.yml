@@ -89,9 +89,24 @@ services:
       timeout: 5s
       retries: 10
 
+  worker-ingest:
+    # ingest apart, as `heritage serve` runs it: an upload never waits behind an analysis
+    build: .
+    command: ["heritage", "worker", "--queues", "ingest", "--concurrency", "1"]
+    environment: *heritage-env
+    volumes: [blobs:/data]
+    depends_on:
+      migrate: {condition: service_completed_successfully}
+      redis: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD-SHELL", "celery -A workers.celery_app inspect ping -d heritage-1@$$HOSTNAME"]  # the worker is PID 1
+      interval: 30s
+      timeout: 10s
+      retries: 3
+
   worker:
     build: .
-    command: ["heritage", "worker", "--concurrency", "2"]
+    command: ["heritage", "worker", "--queues", "analysis,fabrication,similarity", "--concurrency", "2"]
     environment: *heritage-env
     volumes: [blobs:/data]
     deploy:

@@ -68,7 +68,7 @@ def _serve(args: argparse.Namespace) -> int:
         settings = settings.model_copy(update={"sparql_url": triple_store.url})
         os.environ["HERITAGE_SPARQL_URL"] = triple_store.url  # inherited by the worker child
         _store_address_file(settings).write_text(triple_store.url + "\n")  # for `heritage rdf`
-    worker = _start_embedded_worker(args) if settings.embedded_worker else None
+    workers = _start_embedded_workers(args, settings) if settings.embedded_worker else []
     app = create_app(settings)
     supervisor = None
     if triple_store is not None:
@@ -89,7 +89,7 @@ def _serve(args: argparse.Namespace) -> int:
     finally:
         if triple_store is not None:  # first: nothing may use the store from now on
             _store_address_file(settings).unlink(missing_ok=True)
-        if worker is not None:
+        for worker in workers:
             _stop(worker)
         if supervisor is not None:
             supervisor.stop()
@@ -132,13 +132,23 @@ def _store_back(app: FastAPI) -> None:
         log.warning("graph changes replayed after the store restart; %d still pending", pending)
 
 
-def _start_embedded_worker(args: argparse.Namespace) -> subprocess.Popen[bytes]:
-    command = [sys.executable, "-m", "service.cli", "worker", "--log-level", args.log_level]
-    for module in args.include or ():
-        command += ["--include", module]
-    env = {**os.environ, "HERITAGE_PARENT_PID": str(os.getpid())}
-    log.info("starting the embedded worker: %s", " ".join(command))
-    return subprocess.Popen(command, env=env)
+def _start_embedded_workers(
+    args: argparse.Namespace, settings: Settings
+) -> list[subprocess.Popen[bytes]]:
+    """A worker process per group of queues (service.jobs.kinds.EMBEDDED_WORKER_GROUPS)."""
+    from service.jobs.kinds import EMBEDDED_WORKER_GROUPS
+
+    started = []
+    for group, queues in EMBEDDED_WORKER_GROUPS.items():
+        concurrency = getattr(settings, f"embedded_{group}_concurrency")
+        command = [sys.executable, "-m", "service.cli", "worker", "--log-level", args.log_level]
+        command += ["--queues", ",".join(queues), "--concurrency", str(concurrency)]
+        for module in args.include or ():
+            command += ["--include", module]
+        env = {**os.environ, "HERITAGE_PARENT_PID": str(os.getpid())}
+        log.info("starting the embedded %s worker: %s", group, " ".join(command))
+        started.append(subprocess.Popen(command, env=env))
+    return started
 
 
 def _stop(process: subprocess.Popen[bytes], grace_seconds: float = 30.0) -> None:

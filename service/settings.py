@@ -32,6 +32,16 @@ class Settings(BaseSettings):
         description="Start a worker as a child of `heritage serve` (default: if broker embedded)",
     )
     worker_concurrency: int = Field(default=1, ge=1, le=64)
+    embedded_ingest_concurrency: int = Field(
+        default=1, ge=1, le=64, description="Embedded mode: processes of the ingest worker"
+    )
+    embedded_work_concurrency: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="Embedded mode: processes of the worker for analysis, fabrication and "
+        "similarity (apart from ingest, which never waits behind them)",
+    )
     worker_memory_limit_gib: float = Field(
         default=6.0,
         ge=0,

@@ -14,6 +14,7 @@ from packaging.utils import canonicalize_name
 from packaging.version import Version
 
 from service.cli import build_parser
+from service.jobs.kinds import EMBEDDED_WORKER_GROUPS, QUEUES
 from service.settings import Settings
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -31,6 +32,18 @@ def test_compose_runs_api_workers_database_and_broker_with_healthchecks() -> Non
             assert "healthcheck" in service, name
     assert services["api"]["depends_on"]["migrate"]["condition"] == "service_completed_successfully"
     assert services["worker"]["deploy"]["replicas"]
+
+
+def test_compose_routes_the_queues_as_the_embedded_mode_does() -> None:
+    """Ingest on a worker of its own, the rest on the others: no queue is left unserved and
+    none is served by both (service.jobs.kinds.EMBEDDED_WORKER_GROUPS)."""
+    services = _compose()["services"]
+    served = {}
+    for name in ("worker-ingest", "worker"):
+        command = services[name]["command"]
+        served[name] = tuple(command[command.index("--queues") + 1].split(","))
+    assert set(served.values()) == set(EMBEDDED_WORKER_GROUPS.values())
+    assert sorted(q for queues in served.values() for q in queues) == sorted(QUEUES)
 
 
 STORES = {"triplestore", "triplestore-restricted", "triplestore-public"}  # docs/access.md

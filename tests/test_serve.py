@@ -168,3 +168,62 @@ def test_a_query_past_its_deadline_stops_inside_the_store(tmp_path: Path) -> Non
         assert normal.status_code == 200
     finally:
         serve.stop()
+
+
+def _queues_of_workers(serve_pid: int) -> list[str]:
+    """The --queues of each worker `heritage serve` started (its direct children)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat[1]) == serve_pid and b"worker" in argv and b"--queues" in argv:
+            found.append(argv[argv.index(b"--queues") + 1].decode())
+    return sorted(found)
+
+
+@pytest.mark.slow
+def test_an_upload_is_ingested_while_the_analysis_queue_is_busy(tmp_path: Path) -> None:
+    """Embedded mode runs ingest apart: a small upload is ready while a large scan's analysis
+    (the default after every ingest) still runs on the other worker."""
+    from synthetic import MouldingSpec, generate_moulding
+
+    large = generate_moulding(
+        MouldingSpec(pattern="egg-and-dart", repeats=6, target_vertices=150_000, seed=4)
+    ).save(tmp_path, "large")["mesh"]
+    serve = Serve(tmp_path / "data", tmp_path / "serve.log")
+    try:
+        assert _queues_of_workers(serve.process.pid) == [
+            "analysis,fabrication,similarity",
+            "ingest",
+        ]
+        curator = serve.key("curator")
+
+        def upload(path: Path) -> str:
+            response = httpx.post(
+                f"{serve.url}/scans",
+                headers=curator,
+                timeout=30,
+                files={"file": (path.name, path.read_bytes())},
+            )
+            assert response.status_code == 201, response.text
+            return str(response.json()["id"])
+
+        busy = upload(large)
+        wait_for(lambda: _scan(serve, busy)["status"] == "ready", timeout=120, what="ingest")
+
+        def analysing() -> bool:
+            status = httpx.get(f"{serve.url}/scans/{busy}/analysis", timeout=5).json()["status"]
+            return status in ("running", "pending")
+
+        assert analysing()
+        small = upload(LAURANA)
+        wait_for(lambda: _scan(serve, small)["status"] != "pending", timeout=120, what="ingest")
+        assert _scan(serve, small)["status"] == "ready"
+        assert analysing(), "the small upload waited for the large scan's analysis"
+    finally:
+        serve.stop()

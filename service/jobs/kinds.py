@@ -30,6 +30,14 @@ JOB_KINDS: dict[str, JobKind] = {
 #: ``similarity`` carries short fanned-out SIFT-flow alignments (not jobs: no job row).
 QUEUES: tuple[str, ...] = ("ingest", "analysis", "fabrication", "similarity")
 SIMILARITY_QUEUE = "similarity"
+#: How `heritage serve` runs the queues apart in embedded mode: a worker process per group,
+#: so an upload's ingest never waits behind an analysis, a search or an order (sized for 2
+#: cores: one process each; `HERITAGE_EMBEDDED_<GROUP>_CONCURRENCY`). docker-compose routes
+#: the same way.
+EMBEDDED_WORKER_GROUPS: dict[str, tuple[str, ...]] = {
+    "ingest": ("ingest",),
+    "work": ("analysis", "fabrication", "similarity"),
+}
 SIFTFLOW_DISTANCES_TASK = "heritage.siftflow_distances"
 
 
