@@ -7,11 +7,13 @@ by the attempt number, so a worker that lost its claim can never overwrite a new
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import signal
 import socket
-import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import timedelta
@@ -128,11 +130,20 @@ Body = Callable[[JobContext], JobOutcome]
 FailureHook = Callable[[Session, Job, str], None]
 
 
-class _Heartbeat(threading.Thread):
+class _Heartbeat:
+    """The job's liveness, beaten by a forked child process every ``job_heartbeat_seconds``.
+
+    A process, not a thread: a job that holds the GIL for a minute (a long C call such as a
+    mesh simplification, a sort of millions of objects) starved a heartbeat thread, and the
+    sweeper republished a job that was still running. The child has its own database
+    engine, holds no lock of the job's, and stops by itself when the job's process dies
+    (its parent changes), so a killed worker's job still goes stale. Progress messages are
+    written by the job itself (`beat`), at its own pace.
+    """
+
     def __init__(self, rt: Runtime, job_id: str, attempt: int) -> None:
-        super().__init__(daemon=True, name=f"heartbeat-{job_id}")
         self.rt, self.job_id, self.attempt = rt, job_id, attempt
-        self.stopped = threading.Event()
+        self.pid: int | None = None
 
     def beat(self, progress: float | None = None, message: str | None = None) -> None:
         try:
@@ -144,9 +155,44 @@ class _Heartbeat(threading.Thread):
         except Exception:  # a missed beat is not fatal; the next one may get through
             log.warning("heartbeat of job %s failed", self.job_id, exc_info=True)
 
-    def run(self) -> None:
-        while not self.stopped.wait(self.rt.settings.job_heartbeat_seconds):
-            self.beat()
+    def start(self) -> None:
+        parent = os.getpid()
+        pid = os.fork()  # not multiprocessing: a Celery pool process may not have children
+        if pid == 0:  # pragma: no cover  (the child; covered by its beats in the tests)
+            code = 0
+            try:
+                _beat_until_orphaned(self.rt.settings, self.job_id, self.attempt, parent)
+            except BaseException:
+                code = 1
+            os._exit(code)
+        self.pid = pid
+
+    def stop(self) -> None:
+        if self.pid is None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self.pid, signal.SIGKILL)  # it holds nothing: no need to be gentle
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(self.pid, 0)
+        self.pid = None
+
+
+def _beat_until_orphaned(settings: Settings, job_id: str, attempt: int, parent: int) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the worker's handlers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    engine = make_engine(settings.database_url)  # its own: the parent's connections stay its
+    sessions = make_session_factory(engine)
+    while True:
+        time.sleep(settings.job_heartbeat_seconds)
+        if os.getppid() != parent:  # the job's process is gone: let the job go stale
+            return
+        try:
+            with sessions() as session:
+                if not JobRepository(session).heartbeat(job_id, attempt):
+                    return  # finished, or claimed again by another attempt
+                session.commit()
+        except Exception:  # the next beat may get through (a locked SQLite, a restart)
+            log.warning("heartbeat of job %s failed", job_id, exc_info=True)
 
 
 def worker_name() -> str:
@@ -257,7 +303,7 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
         _forget_blobs(rt, ctx.new_blobs)
         return None
     finally:
-        heartbeat.stopped.set()
+        heartbeat.stop()
         session.close()
 
 

@@ -51,3 +51,26 @@ def allocate(ctx: JobContext) -> JobOutcome:
 def allocate_task(job_id: str) -> str | None:
     status = run_job(job_id, allocate)
     return status.value if status else None
+
+
+HOLD_GIL = JobKind("test-hold-gil", "heritage.test.hold_gil", "test-wait")
+register_kind(HOLD_GIL)
+
+
+def hold_gil(ctx: JobContext) -> JobOutcome:
+    """One long C call that keeps the GIL (sorting millions of Python ints): no thread of
+    this process runs meanwhile. Its result says when the call began and ended."""
+    import time
+
+    n = int(ctx.params.get("n", 6_000_000))
+    numbers = [(i * 2_654_435_761) % n for i in range(n)]  # scattered: no run to exploit
+    began = time.time()
+    numbers.sort()  # one C call over Python ints: the GIL is held from start to end
+    ended = time.time()
+    return JobOutcome.succeeded({"began": began, "ended": ended})
+
+
+@app.task(name=HOLD_GIL.task, queue=HOLD_GIL.queue)
+def hold_gil_task(job_id: str) -> str | None:
+    status = run_job(job_id, hold_gil)
+    return status.value if status else None

@@ -172,3 +172,36 @@ def test_a_job_past_the_memory_limit_fails_with_a_reason_and_the_worker_goes_on(
     release.write_bytes(b"ok")
     job_id = _create_wait_job(client, release)
     wait_for(lambda: _job(client, job_id)["status"] == "succeeded", what="the next job")
+
+
+def test_the_heartbeat_holds_while_the_job_holds_the_gil(client, start_worker) -> None:  # type: ignore[no-untyped-def]
+    """A job in one long C call (a sort holding the GIL, as a mesh simplification does) keeps
+    beating: the heartbeat is a process of its own, so beats land inside the call; a thread
+    of the job's process could not run until it ended."""
+    from tests.support.jobs import HOLD_GIL
+
+    start_worker(HOLD_GIL.queue)
+    state = client.app.state  # type: ignore[attr-defined]
+    with state.session_factory() as session:
+        job = JobService(session, state.dispatcher, state.settings).create(
+            HOLD_GIL.name, params={"n": 15_000_000}
+        )
+        session.commit()
+        job_id = job.id
+    beats: set[float] = set()
+
+    def finished() -> dict | None:  # type: ignore[type-arg]
+        body = _job(client, job_id)
+        with state.session_factory() as session:
+            row = session.get(Job, job_id)
+            if row is not None and row.heartbeat_at is not None:
+                beats.add(row.heartbeat_at.timestamp())
+        return body if body["status"] in ("succeeded", "failed") else None
+
+    done = wait_for(finished, timeout=180, interval=0.05, what="the GIL-holding job")
+    assert done["status"] == "succeeded", done  # type: ignore[index]
+    began, ended = done["result"]["began"], done["result"]["ended"]  # type: ignore[index]
+    inside = [t for t in beats if began + 0.1 < t < ended - 0.1]
+    assert ended - began > 1.5, "the sort was too short to tell"
+    assert len(inside) >= 2, (sorted(beats), began, ended)
+    assert done["attempts"] == 1  # type: ignore[index]
