@@ -83,12 +83,14 @@ class JobContext:
     attempt: int
     session: Session
     blobs: BlobStore
-    _progress: Callable[[float, str], None]
+    _progress: Callable[[float, str], bool]
     settings: Settings
     dispatcher: JobDispatcher
     new_blobs: list[str] = field(default_factory=list)
 
     def progress(self, fraction: float, message: str) -> None:
+        """Report progress; raises `JobCancelled` once the job is no longer this attempt's
+        (every report is where a cancelled job stops)."""
         if self.session.info.get("flushed") and self.session.get_bind().dialect.name == "sqlite":
             # this session holds SQLite's write lock: a heartbeat on another connection would
             # wait for it (up to the busy timeout) and could not be seen before commit anyway
@@ -98,7 +100,8 @@ class JobContext:
                 message,
             )
             return
-        self._progress(min(max(fraction, 0.0), 1.0), message)
+        if self._progress(min(max(fraction, 0.0), 1.0), message) is False:
+            raise JobCancelled(f"job {self.job_id} was cancelled")
 
     def save_file(self, name: str, data: bytes | Path, media_type: str) -> str:
         """Store a result file of the job; returns its blob's SHA-256."""
@@ -145,15 +148,19 @@ class _Heartbeat:
         self.rt, self.job_id, self.attempt = rt, job_id, attempt
         self.pid: int | None = None
 
-    def beat(self, progress: float | None = None, message: str | None = None) -> None:
+    def beat(self, progress: float | None = None, message: str | None = None) -> bool:
+        """Write the job's progress; False when the job is no longer this attempt's to run
+        (cancelled, its scan deleted, claimed again)."""
         try:
             with self.rt.sessions() as session:
-                JobRepository(session).heartbeat(
+                ours = JobRepository(session).heartbeat(
                     self.job_id, self.attempt, progress=progress, message=message
                 )
                 session.commit()
+                return ours
         except Exception:  # a missed beat is not fatal; the next one may get through
             log.warning("heartbeat of job %s failed", self.job_id, exc_info=True)
+            return True
 
     def start(self) -> None:
         parent = os.getpid()
@@ -177,6 +184,15 @@ class _Heartbeat:
         self.pid = None
 
 
+#: how long a cancelled job may take to notice at its next progress report before its
+#: process is stopped
+CANCEL_GRACE_SECONDS = 5.0
+
+
+class JobCancelled(Exception):
+    """The job was cancelled (or its scan deleted) while it ran."""
+
+
 def _beat_until_orphaned(settings: Settings, job_id: str, attempt: int, parent: int) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the worker's handlers
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -188,11 +204,21 @@ def _beat_until_orphaned(settings: Settings, job_id: str, attempt: int, parent: 
             return
         try:
             with sessions() as session:
-                if not JobRepository(session).heartbeat(job_id, attempt):
-                    return  # finished, or claimed again by another attempt
-                session.commit()
+                if JobRepository(session).heartbeat(job_id, attempt):
+                    session.commit()
+                    continue
+                job = session.get(Job, job_id)
         except Exception:  # the next beat may get through (a locked SQLite, a restart)
             log.warning("heartbeat of job %s failed", job_id, exc_info=True)
+            continue
+        if job is None or job.status == JobStatus.cancelled:
+            # cancelled, or its scan deleted: the job stops at its next progress report; one
+            # that reports none (a long C call) is stopped here, after a grace period
+            time.sleep(CANCEL_GRACE_SECONDS)
+            if os.getppid() == parent:
+                log.warning("job %s was cancelled and still runs: stopping its process", job_id)
+                os.kill(parent, signal.SIGKILL)
+        return  # finished by the job, or claimed again by another attempt
 
 
 def worker_name() -> str:
@@ -272,6 +298,11 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     try:
         try:
             outcome = body(ctx)
+        except JobCancelled:
+            log.info("job %s (%s) was cancelled; its files are dropped", job_id, snapshot[0])
+            session.rollback()
+            _forget_blobs(rt, ctx.new_blobs)
+            return JobStatus.cancelled
         except Exception as exc:
             if isinstance(exc, MemoryError):  # past the worker's limit: say what to do
                 log.warning("job %s (%s) ran out of memory: %r", job_id, snapshot[0], exc)

@@ -17,6 +17,7 @@ class JobStatus(StrEnum):
     running = "running"
     succeeded = "succeeded"
     failed = "failed"
+    cancelled = "cancelled"  # by a person (`POST /jobs/{id}/cancel`); its files are gone
 
 
 class Job(Gated, Base):

@@ -5,8 +5,9 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Request, Response
 from fastapi.responses import FileResponse
 
-from service.deps import BlobsDep, CuratorKey, JobsDep, SessionDep, SettingsDep
+from service.deps import AnyKey, BlobsDep, CuratorKey, JobsDep, SessionDep, SettingsDep
 from service.errors import (
+    Conflict,
     Forbidden,
     Invalid,
     NotAcceptable,
@@ -47,6 +48,19 @@ def get_job(
     jobs: JobsDep,
 ) -> JobOut:
     return JobOut.of(jobs.get(job_id))
+
+
+@router.post(
+    "/{job_id}/cancel",
+    response_model=JobOut,
+    responses=problem_responses(Unauthorized, Forbidden, NotFound, Conflict),
+)
+def cancel_job(job_id: str, session: SessionDep, jobs: JobsDep, key: AnyKey) -> JobOut:
+    """Stop the job: queued, it never starts; running, it stops within seconds and drops what
+    it had written. Its requester's key or a curator's; a finished job is a 409."""
+    job = jobs.cancel(job_id, key)
+    session.commit()
+    return JobOut.of(job)
 
 
 @router.patch(

@@ -9,16 +9,18 @@ from sqlalchemy.orm import Session
 from service.access.gate import viewer_of
 from service.access.levels import embargo_end
 from service.db import utcnow
-from service.errors import Invalid, NotFound
+from service.errors import Conflict, Forbidden, Invalid, NotFound
 from service.graphs.kinds import SCAN
 from service.graphs.repository import OutboxRepository
 from service.jobs.dispatch import JobDispatcher
-from service.jobs.kinds import JOB_KINDS
-from service.jobs.models import Job, JobFile
+from service.jobs.kinds import INGEST, JOB_KINDS
+from service.jobs.models import Job, JobFile, JobStatus
 from service.jobs.repository import JobRepository
 from service.jobs.schemas import JobFilePatch
+from service.keys.models import ApiKey
+from service.keys.permissions import Permission, role_allows
 from service.rights import licence_headers, rights_of_scan
-from service.scans.models import Scan
+from service.scans.models import Scan, ScanStatus
 from service.settings import Settings
 
 
@@ -64,6 +66,22 @@ class JobService:
             if job_file.name == name:
                 return job_file
         raise NotFound(f"job {job_id} has no result file {name!r}")
+
+    def cancel(self, job_id: str, key: ApiKey) -> Job:
+        """Stop a job: a queued one never starts; a running one stops at its next progress
+        report (or its process is stopped by its heartbeat, seconds later), and what it had
+        written is dropped. Its requester's key, or a curator's."""
+        job = self.get(job_id)  # a job one may not see is a 404
+        if job.owner_key_id != key.id and not role_allows(key.role, Permission.write_collection):
+            raise Forbidden("only the key that asked for this job, or a curator, may cancel it")
+        if job.status not in (JobStatus.queued, JobStatus.running):
+            raise Conflict(f"job {job_id} is {job.status}: there is nothing to stop")
+        job.status, job.finished_at = JobStatus.cancelled, utcnow()
+        job.message = f"cancelled by a {key.role} key"
+        scan = self.session.get(Scan, job.scan_id) if job.scan_id else None
+        if job.kind == INGEST.name and scan is not None and scan.status == ScanStatus.pending:
+            scan.status, scan.reason = ScanStatus.failed, "its ingest was cancelled: re-run it"
+        return job
 
     def set_file_access(self, job_id: str, name: str, patch: JobFilePatch) -> JobFile:
         job_file = self.file(job_id, name)

@@ -46,6 +46,7 @@ PROTECTED: dict[tuple[str, str], Permission | tuple[Permission, ...]] = {
     ("DELETE", "/scans/{scan_id}"): Permission.write_collection,
     ("PATCH", "/scans/{scan_id}"): Permission.write_collection,
     ("PATCH", "/jobs/{job_id}/files/{name}"): Permission.write_collection,
+    ("POST", "/jobs/{job_id}/cancel"): tuple(Permission),  # any key: its own jobs
     ("POST", "/scans/{scan_id}/ingest"): Permission.write_collection,
     ("POST", "/scans/{scan_id}/analyses"): Permission.analyse,
     ("POST", "/objects/{object_id}/suggestions"): Permission.analyse,

@@ -205,3 +205,78 @@ def test_the_heartbeat_holds_while_the_job_holds_the_gil(client, start_worker) -
     assert ended - began > 1.5, "the sort was too short to tell"
     assert len(inside) >= 2, (sorted(beats), began, ended)
     assert done["attempts"] == 1  # type: ignore[index]
+
+
+def test_a_cancelled_job_stops_and_keeps_nothing(client, auth, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Cancelled while it runs a step that reports no progress (it waits for a file), the
+    job's process is stopped by its heartbeat within seconds: the job stays cancelled, saves
+    nothing, and the worker takes the next job."""
+    start_worker(WAIT_FOR_FILE.queue)
+    release = tmp_path / "release"
+    job_id = _create_wait_job(client, release)
+    wait_for(lambda: _job(client, job_id)["status"] == "running", timeout=60, what="start")
+    # not the researcher's job (the service's own, seen by anyone): only a curator may stop it
+    assert client.post(f"/jobs/{job_id}/cancel", headers=auth("researcher")).status_code == 403
+    cancelled = client.post(f"/jobs/{job_id}/cancel", headers=auth("curator"))
+    assert cancelled.status_code == 200, cancelled.text
+    assert cancelled.json()["status"] == "cancelled"
+    again = client.post(f"/jobs/{job_id}/cancel", headers=auth("curator"))
+    assert again.status_code == 409
+    # the worker process that ran it is stopped: releasing the file now saves nothing
+    state = client.app.state  # type: ignore[attr-defined]
+
+    def stopped() -> bool:
+        with state.session_factory() as session:
+            return session.get(Job, job_id).heartbeat_at < utcnow() - timedelta(seconds=2)  # type: ignore[union-attr]
+
+    wait_for(stopped, timeout=30, what="the cancelled job's process to stop")
+    release.write_text("late")
+    follow_up = _create_wait_job(client, tmp_path / "next")
+    (tmp_path / "next").write_text("go")
+    wait_for(lambda: _job(client, follow_up)["status"] == "succeeded", timeout=90, what="next")
+    job = _job(client, job_id)
+    assert job["status"] == "cancelled" and job["files"] == []
+
+
+def test_a_queued_job_cancelled_never_starts(client, auth, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    release = tmp_path / "release"
+    release.write_text("ready")
+    job_id = _create_wait_job(client, release)  # no worker yet: it stays queued
+    assert client.post(f"/jobs/{job_id}/cancel", headers=auth("curator")).status_code == 200
+    start_worker(WAIT_FOR_FILE.queue)
+    marker = _create_wait_job(client, release)  # runs after the cancelled one's message
+    wait_for(lambda: _job(client, marker)["status"] == "succeeded", timeout=90, what="marker")
+    job = _job(client, job_id)
+    assert job["status"] == "cancelled" and job["attempts"] == 0 and job["files"] == []
+
+
+def test_deleting_a_scan_stops_its_running_job(client, auth, start_worker, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import io
+
+    from tests.service.test_visibility import ply_bytes
+
+    start_worker(WAIT_FOR_FILE.queue)  # no ingest worker: the scan stays pending
+    scan = client.post(
+        "/scans",
+        headers=auth("curator"),
+        files={"file": ("box.ply", io.BytesIO(ply_bytes(6.0)), "model/ply")},
+    ).json()
+    release = tmp_path / "release"
+    state = client.app.state  # type: ignore[attr-defined]
+    with state.session_factory() as session:
+        job = JobService(session, state.dispatcher, state.settings).create(
+            WAIT_FOR_FILE.name, scan_id=scan["id"], params={"release_file": str(release)}
+        )
+        session.commit()
+        job_id = job.id
+    wait_for(lambda: _job(client, job_id)["status"] == "running", timeout=60, what="start")
+    assert client.delete(f"/scans/{scan['id']}", headers=auth("curator")).status_code == 204
+    assert client.get(f"/jobs/{job_id}").status_code == 404
+    # its process is stopped within the grace: the worker then runs the next job, and the
+    # deleted job, released late, writes nothing
+    follow_up = _create_wait_job(client, tmp_path / "next")
+    (tmp_path / "next").write_text("go")
+    wait_for(lambda: _job(client, follow_up)["status"] == "succeeded", timeout=90, what="next")
+    release.write_text("late-bytes")
+    blobs = [p.read_bytes() for p in state.settings.blob_root.rglob("*") if p.is_file()]
+    assert b"late-bytes" not in blobs
