@@ -45,8 +45,13 @@ def object_access(record: dict[str, Any]) -> Access:
 
 
 def _access_of(session: Session, table: Any, row_id: str | None) -> Access:
+    """A row's derived access: from the session when it holds the row (new in this flush,
+    and derived before what inherits from it: `_ORDER`), else as stored."""
     if row_id is None:
         return OPEN
+    for held in (*session.new, *session.identity_map.values()):
+        if getattr(held, "__table__", None) is table and getattr(held, "id", None) == row_id:
+            return Access(held.access_level or 0, held.public_from)  # type: ignore[attr-defined]
     query = select(table.c.access_level, table.c.public_from).where(table.c.id == row_id)
     row = session.execute(query).first()
     return OPEN if row is None else Access(row[0] or 0, row[1])
@@ -76,9 +81,17 @@ def _derive(session: Session, row: Any) -> None:
         else:
             _put(row, _access_of(session, _scans, row.scan_id))
     elif isinstance(row, JobFile):
-        job = session.get(Job, row.job_id) if row.job_id else None
+        job = next(
+            (j for j in (*session.new, *session.identity_map.values())
+             if isinstance(j, Job) and j.id == row.job_id),
+            None,
+        )  # fmt: skip
         job_access = job.access if job is not None else _access_of(session, _jobs, row.job_id)
-        row.owner_key_id = job.owner_key_id if job is not None else row.owner_key_id
+        if job is not None:
+            row.owner_key_id = job.owner_key_id
+        elif row.owner_key_id is None and row.job_id is not None:
+            owner = select(_jobs.c.owner_key_id).where(_jobs.c.id == row.job_id)
+            row.owner_key_id = session.scalar(owner)
         _put(row, most_restrictive(job_access, own_access(row.visibility, row.embargo_until)))
     elif isinstance(row, AttributeAssignment):
         if row.object_id is not None:
@@ -145,7 +158,8 @@ def release_embargoes(session: Session) -> list[tuple[str, str]]:
     now = utcnow()
     due = (_objects.c.access_level > 0) & (_objects.c.public_from <= now)
     changed: list[tuple[str, str]] = []
-    for object_id, record in session.execute(select(_objects.c.id, _objects.c.record).where(due)):
+    ended = session.execute(select(_objects.c.id, _objects.c.record).where(due)).all()
+    for object_id, record in ended:
         _set(session, _objects, _objects.c.id == object_id, object_access(record or {}))
         scans = list(
             session.scalars(select(_links.c.scan_id).where(_links.c.object_id == object_id))
