@@ -20,7 +20,6 @@ from sqlalchemy import (
     String,
     and_,
     event,
-    false,
     func,
     literal_column,
     or_,
@@ -43,6 +42,7 @@ VIEWER = "viewer"  # session.info key
 #: an execution option: run this statement without the viewer's criteria (`count_visible`)
 UNFILTERED = "heritage_unfiltered"
 HIDDEN_INDEX_COLUMNS = ("access_level", "public_from", "owner_key_id")
+NO_KEY = "-"  # an owner no key id equals (ids are UUIDs): the anonymous caller owns nothing
 
 
 class Gated:
@@ -83,8 +83,15 @@ def viewer_of(session: Session) -> Viewer | None:
 
 def visible(columns: Any, level: int, key_id: str | None, now: datetime) -> ColumnElement[bool]:
     """The rows of a gated table (its ORM class or its ``.c``) that this viewer may see."""
-    own = columns.owner_key_id == key_id if key_id is not None else false()
+    # one shape whoever asks (no Python branch on the key): the criteria below are a cached
+    # lambda, whose SQL is built once and reused with the next caller's values
+    own = columns.owner_key_id == owner_of(key_id)
     return or_(columns.access_level <= level, columns.public_from <= now, own)
+
+
+def owner_of(key_id: str | None) -> str:
+    """The owner a caller's rows carry: its key id; the anonymous caller owns nothing."""
+    return key_id or NO_KEY
 
 
 def hidden(columns: Any, level: int, key_id: str | None, now: datetime) -> ColumnElement[bool]:
@@ -106,14 +113,14 @@ def _only_what_the_viewer_may_see(state: ORMExecuteState) -> None:
         return
     if state.execution_options.get(UNFILTERED):
         return
-    level, key_id, now = viewer.level, viewer.key_id, utcnow()
+    level, owner, now = viewer.level, owner_of(viewer.key_id), utcnow()
     # One criterion over the mixin reaches every gated class wherever the statement reads it,
     # subqueries included (a count's), which a criterion per class of `state.all_mappers`
     # would miss.
     state.statement = state.statement.options(
         with_loader_criteria(
             Gated,
-            lambda cls: visible(cls, level, key_id, now),
+            lambda cls: visible(cls, level, owner, now),
             include_aliases=True,
             track_closure_variables=True,
         )
