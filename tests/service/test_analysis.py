@@ -191,7 +191,7 @@ def test_the_up_axis_is_set_on_upload_and_by_patch_and_redraws_the_pictures(
     patched = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json={"up_axis": "auto"})
     assert patched.status_code == 200, patched.text
     assert patched.json()["up_axis"] is None and "analysis_job" not in patched.json()["links"]
-    for body, status in (({"up_axis": "up"}, 422), ({"units": "mm"}, 422), ({}, 422)):
+    for body, status in (({"up_axis": "up"}, 422), ({"units": "parsec"}, 422), ({}, 422)):
         response = client.patch(f"/scans/{scan_id}", headers=auth("curator"), json=body)
         assert response.status_code == status, (body, response.text)
         assert response.headers["content-type"] == "application/problem+json"
