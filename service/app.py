@@ -185,7 +185,8 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         finally:
             app.state.sweeper.stopped.set()
             app.state.celery.close()
-            await app.state.triple_store.aclose()
+            for store in app.state.sparql_datasets.values():  # the whole collection's too
+                await store.aclose()
             engine.dispose()
 
     app = FastAPI(

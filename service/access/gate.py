@@ -127,29 +127,22 @@ def _only_what_the_viewer_may_see(state: ORMExecuteState) -> None:
     )
 
 
-def hidden_ids(session: Session, model: type[Gated]) -> frozenset[str]:
-    """Ids of ``model``'s rows the session's viewer may not see (for rankings over cached
-    matrices, which hold every row); empty for a session without a viewer."""
+def hidden_ids(
+    session: Session, model: type[Gated], among: Iterable[str] | None = None
+) -> frozenset[str]:
+    """Ids of ``model``'s rows the session's viewer may not see (all of them, or those
+    ``among`` these): for rankings over cached matrices, which hold every row, and for what a
+    page's records name. Empty for a session without a viewer."""
     viewer = viewer_of(session)
-    if viewer is None or viewer.sees_everything:
+    wanted = None if among is None else list(among)
+    if viewer is None or viewer.sees_everything or wanted == []:
         return frozenset()
     table = model.__table__  # type: ignore[attr-defined]
     # A Core select: no ORM entity, so the criteria above do not hide the hidden rows from it.
     query = select(table.c.id).where(hidden(table.c, viewer.level, viewer.key_id, utcnow()))
+    if wanted is not None:
+        query = query.where(table.c.id.in_(wanted))
     return frozenset(session.scalars(query))
-
-
-def hidden_among(session: Session, model: type[Gated], ids: Iterable[str]) -> set[str]:
-    """Which of these rows the session's viewer may not see (one indexed read)."""
-    viewer = viewer_of(session)
-    wanted = list(ids)
-    if viewer is None or viewer.sees_everything or not wanted:
-        return set()
-    table = model.__table__  # type: ignore[attr-defined]
-    query = select(table.c.id).where(
-        table.c.id.in_(wanted), hidden(table.c, viewer.level, viewer.key_id, utcnow())
-    )
-    return set(session.scalars(query))
 
 
 def count_visible(session: Session, query: Select[Any]) -> int:

@@ -20,6 +20,7 @@ from typing import Any
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
+from ontology.records import ObjectRecord
 from service.access.levels import OPEN, PRIVATE, Access, most_restrictive, own_access
 from service.assignments.models import AttributeAssignment
 from service.db import utcnow
@@ -41,17 +42,35 @@ def _put(row: Any, access: Access) -> None:
 
 
 def object_access(record: dict[str, Any]) -> Access:
+    """An object's access from its record's JSON (as stored)."""
     return own_access(record.get("visibility", "public"), record.get("embargo_until")) or OPEN
 
 
-def _access_of(session: Session, table: Any, row_id: str | None) -> Access:
-    """A row's derived access: from the session when it holds the row (new in this flush,
-    and derived before what inherits from it: `_ORDER`), else as stored."""
+def record_access(record: ObjectRecord) -> Access:
+    """The same from a validated record."""
+    return own_access(record.visibility, record.embargo_until) or OPEN
+
+
+def _held(session: Session, model: type[Any], row_id: str | None) -> Any | None:
+    """The session's own instance of a row, new in this flush or loaded: its derived access
+    is current (parents are derived before what inherits from them: `_ORDER`)."""
+    if row_id is None:
+        return None
+    return next(
+        (r for r in (*session.new, *session.identity_map.values())
+         if isinstance(r, model) and getattr(r, "id", None) == row_id),
+        None,
+    )  # fmt: skip
+
+
+def _access_of(session: Session, model: type[Any], row_id: str | None) -> Access:
+    """A row's derived access: from the session when it holds the row, else as stored."""
     if row_id is None:
         return OPEN
-    for held in (*session.new, *session.identity_map.values()):
-        if getattr(held, "__table__", None) is table and getattr(held, "id", None) == row_id:
-            return Access(held.access_level or 0, held.public_from)  # type: ignore[attr-defined]
+    held = _held(session, model, row_id)
+    if held is not None:
+        return Access(held.access_level or 0, held.public_from)
+    table = model.__table__
     query = select(table.c.access_level, table.c.public_from).where(table.c.id == row_id)
     row = session.execute(query).first()
     return OPEN if row is None else Access(row[0] or 0, row[1])
@@ -79,14 +98,10 @@ def _derive(session: Session, row: Any) -> None:
         if row.owner_key_id is not None or (kind is not None and kind.owned_by_requester):
             _put(row, Access(PRIVATE))
         else:
-            _put(row, _access_of(session, _scans, row.scan_id))
+            _put(row, _access_of(session, Scan, row.scan_id))
     elif isinstance(row, JobFile):
-        job = next(
-            (j for j in (*session.new, *session.identity_map.values())
-             if isinstance(j, Job) and j.id == row.job_id),
-            None,
-        )  # fmt: skip
-        job_access = job.access if job is not None else _access_of(session, _jobs, row.job_id)
+        job = _held(session, Job, row.job_id)
+        job_access = job.access if job is not None else _access_of(session, Job, row.job_id)
         if job is not None:
             row.owner_key_id = job.owner_key_id
         elif row.owner_key_id is None and row.job_id is not None:
@@ -95,9 +110,9 @@ def _derive(session: Session, row: Any) -> None:
         _put(row, most_restrictive(job_access, own_access(row.visibility, row.embargo_until)))
     elif isinstance(row, AttributeAssignment):
         if row.object_id is not None:
-            _put(row, _access_of(session, _objects, row.object_id))
+            _put(row, _access_of(session, HeritageObject, row.object_id))
         else:
-            _put(row, _access_of(session, _scans, row.scan_id))
+            _put(row, _access_of(session, Scan, row.scan_id))
 
 
 # jobs before their files, so a file sees its new job's access
@@ -146,7 +161,7 @@ def refresh_about_object(session: Session, object_id: str, scan_ids: Iterable[st
         session,
         _guesses,
         _guesses.c.object_id == object_id,
-        _access_of(session, _objects, object_id),
+        _access_of(session, HeritageObject, object_id),
     )
     refresh_scans(session, scan_ids)
 

@@ -22,7 +22,8 @@ from sqlalchemy.orm import Session, sessionmaker
 from ontology.mapping import record_to_triples
 from ontology.records import ObjectRecord, withheld_for
 from ontology.vocabulary import load_crmdig_alignment, load_vocabulary
-from service.access.levels import PRIVATE, Access, own_access
+from service.access.inherit import record_access
+from service.access.levels import PRIVATE, Access
 from service.assignments.models import AttributeAssignment
 from service.db import utcnow
 from service.graphs.build import build_graph
@@ -115,7 +116,7 @@ class GraphSync:
         for object_id, record in rows:
             # An N-Triples line becomes an N-Quads line by naming the graph before its ' .'.
             suffix = f" <{graph_iri(self.base, OBJECT, object_id)}> .\n"
-            own = own_access(record.visibility, record.embargo_until, now) or Access()
+            own = record_access(record)
             # by the shown record, kept alive so its id is not reused: most are one for all
             lines: dict[int, tuple[ObjectRecord, list[str]]] = {}
             for level in self.datasets:

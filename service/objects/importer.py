@@ -33,8 +33,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from ontology.namespaces import HER, SKOS
 from ontology.records import ObjectRecord
 from ontology.vocabulary import load_vocabulary, made_from_kinds, scheme_iri
-from service.access.inherit import refresh_scans
-from service.access.levels import OPEN, own_access
+from service.access.inherit import record_access, refresh_scans
 from service.db import utcnow
 from service.graphs.kinds import OBJECT
 from service.graphs.models import GraphOutbox
@@ -319,7 +318,7 @@ def _dump(record: ObjectRecord) -> dict[str, Any]:
 
 
 def _access_columns(record: ObjectRecord) -> dict[str, Any]:
-    access = own_access(record.visibility, record.embargo_until) or OPEN
+    access = record_access(record)
     return {"access_level": access.level, "public_from": access.public_from}
 
 

@@ -15,7 +15,7 @@ from ontology.mapping import object_iri, record_to_graph
 from ontology.namespaces import CRM, HER
 from ontology.records import ObjectRecord, withheld_from
 from ontology.validation import validate
-from service.access.gate import hidden_among, viewer_of
+from service.access.gate import hidden_ids, viewer_of
 from service.errors import Conflict, Invalid, NotFound
 from service.graphs.kinds import OBJECT
 from service.graphs.repository import OutboxRepository
@@ -78,9 +78,9 @@ class ObjectService:
             ObjectRecord.model_validate(withheld_from(obj.record, viewer.level)) for obj in objs
         ]
         listed = {link.scan for record in records for link in record.scans}
-        unseen = hidden_among(self.session, Scan, listed)
+        unseen = hidden_ids(self.session, Scan, among=listed)
         sources = {record.made_from for record in records if record.made_from}
-        unseen |= hidden_among(self.session, HeritageObject, sources)  # ids are distinct
+        unseen |= hidden_ids(self.session, HeritageObject, among=sources)  # ids are distinct
         return [
             record
             if not (record.made_from in unseen or any(s.scan in unseen for s in record.scans))

@@ -105,6 +105,11 @@ def ready_scan(session: Session, scan_id: str, *, to: str) -> Scan:
     return scan
 
 
+class CheckedUpload(NamedTuple):
+    format: str
+    access: ScanPatch  # the upload's visibility, embargo and rights
+
+
 class Registered(NamedTuple):
     scan: Scan
     created: bool
@@ -125,9 +130,10 @@ class ScanService:
         self.settings = settings
         self.jobs = JobService(session, dispatcher, settings)
 
-    def check_upload(self, upload: ReceivedUpload) -> str:
-        """The format of a received mesh after the quick checks (units, extension, empty,
-        sniffed header); on any problem the staged file is removed and a 4xx raised."""
+    def check_upload(self, upload: ReceivedUpload) -> CheckedUpload:
+        """The format of a received mesh and its visibility and rights, after the quick
+        checks (fields, units, extension, empty, sniffed header); on any problem the staged
+        file is removed and a 4xx raised."""
         staged = upload.staged
         try:
             units = upload.fields.get("units") or None
@@ -144,7 +150,7 @@ class ScanService:
                     f"unknown form field(s) {', '.join(sorted(unknown))}; a scan upload takes "
                     f"{', '.join(sorted(UPLOAD_FIELDS | {'file'}))}"
                 )
-            upload_settings(upload.fields)  # visibility, embargo and rights must parse
+            access = upload_settings(upload.fields)
             try:
                 fmt = format_from_filename(upload.filename)
             except UnsupportedFormatError as exc:
@@ -158,7 +164,7 @@ class ScanService:
         except BaseException:
             staged.discard()
             raise
-        return fmt
+        return CheckedUpload(fmt, access)
 
     def register_upload(self, upload: ReceivedUpload, *, analyse: bool = False) -> Registered:
         """Check a received file, store it once, and queue its ingest (and its analysis
@@ -170,10 +176,9 @@ class ScanService:
         half-written.
         """
         staged = upload.staged
-        fmt = self.check_upload(upload)
+        fmt, access = self.check_upload(upload)
         units = upload.fields.get("units") or None
         up_axis = upload.fields.get("up_axis") or None
-        access = upload_settings(upload.fields)
         try:
             existing = self.scans.by_sha256(staged.sha256)
             if existing is not None:

@@ -257,7 +257,7 @@ async def search_by_mesh(
             status_code=202,
             headers={"Location": f"/scans/{scan_id}/similar"},
         )
-    fmt = await run_in_threadpool(scans.check_upload, received)
+    fmt = (await run_in_threadpool(scans.check_upload, received)).format
     query_file = blobs.keep_query(received.staged, fmt)
     try:
         job = jobs.create(
