@@ -17,7 +17,6 @@ from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
 from service import __version__
-from service.access.inherit import release_embargoes
 from service.access.levels import AUDIENCES, PRIVATE, PUBLIC, RESTRICTED
 from service.analyses.routes import router as analyses_router
 from service.assignments.routes import router as assignments_router
@@ -27,12 +26,11 @@ from service.body_limit import JsonBodyLimitMiddleware
 from service.db import make_engine, make_session_factory, utcnow
 from service.errors import PROBLEM_MEDIA_TYPE, install_problem_handlers
 from service.fabrication.routes import router as fabrication_router
-from service.graphs.repository import OutboxRepository, push_after_commit
+from service.graphs.repository import OutboxRepository
 from service.graphs.sync import GraphSync
 from service.http_habits import HttpHabitsMiddleware
 from service.jobs.dispatch import JobDispatcher
 from service.jobs.routes import router as jobs_router
-from service.jobs.service import JobService
 from service.keys.routes import audit_router
 from service.keys.routes import router as keys_router
 from service.objects.routes import router as objects_router
@@ -43,53 +41,11 @@ from service.scans.routes import router as scans_router
 from service.settings import Settings, get_settings
 from service.similarity.routes import router as similarity_router
 from service.sparql.routes import router as sparql_router
+from service.sweeper import JobSweeper
 from service.timing import ServerTimingMiddleware
 from service.vocabulary_routes import router as vocabulary_router
 
 log = logging.getLogger(__name__)
-
-
-OUTBOX_GRACE_SECONDS = 30.0  # a younger outbox entry is still being pushed by its writer
-
-
-class JobSweeper(threading.Thread):
-    """Republishes jobs no worker is running: unpublished, long queued, or with a dead worker.
-
-    With it, the broker may lose a message (a killed worker, a broker restart) and no job is lost.
-    """
-
-    def __init__(self, app: FastAPI) -> None:
-        super().__init__(daemon=True, name="job-sweeper")
-        self.app = app
-        self.stopped = threading.Event()
-
-    def sweep_once(self) -> int:
-        state = self.app.state
-        with state.session_factory() as session:
-            # embargoes that ended: the stored levels and the store's datasets follow
-            push_after_commit(session, state.graph_sync)
-            outbox = OutboxRepository(session)
-            for kind, subject_id in release_embargoes(session):
-                outbox.add(kind, subject_id)
-            session.commit()
-        state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS, due_only=True)
-        with state.session_factory() as session:
-            due = JobService(session, None, state.settings).sweep()
-            session.commit()
-        for job_id, kind in due:
-            state.dispatcher.publish(job_id, kind)
-        if due:
-            log.info("republished %d job(s)", len(due))
-        return len(due)
-
-    def run(self) -> None:
-        while True:
-            try:
-                self.sweep_once()
-            except Exception:
-                log.warning("job sweep failed; will retry", exc_info=True)
-            if self.stopped.wait(self.app.state.settings.job_sweep_seconds):
-                return
 
 
 def _fill_empty_audiences(sync: GraphSync) -> None:

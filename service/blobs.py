@@ -120,9 +120,14 @@ class BlobStore:
                 yield path.name, path
 
     def collect_garbage(
-        self, in_use: Callable[[set[str]], set[str]], *, older_than_seconds: float = 3600.0
+        self,
+        in_use: Callable[[set[str]], set[str]],
+        *,
+        older_than_seconds: float = 3600.0,
+        live_queries: Callable[[], set[str]] = set,
     ) -> list[str]:
-        """Delete blobs no row refers to, and stale staging files; returns the hashes removed.
+        """Delete blobs no row refers to, stale staging files and search meshes no live
+        search will read (``live_queries``: their names); returns the hashes removed.
 
         Only files older than ``older_than_seconds`` go: an upload moves its blob into place a
         moment before its row commits, and that blob must not be taken for garbage.
@@ -135,6 +140,13 @@ class BlobStore:
         for staged in self.staging_dir.iterdir():
             if staged.stat().st_mtime < cutoff:
                 staged.unlink(missing_ok=True)
+        queries = self.root / "queries"
+        if queries.is_dir():
+            old_queries = [p for p in queries.iterdir() if p.stat().st_mtime < cutoff]
+            keep = live_queries() if old_queries else set()
+            for path in old_queries:
+                if path.name not in keep:
+                    path.unlink(missing_ok=True)
         return orphans
 
     def delete(self, sha256: str) -> None:

@@ -335,11 +335,35 @@ def _blobs(args: argparse.Namespace) -> int:
         with sessions() as session:
             return ScanRepository(session).hashes_in_use(hashes)
 
+    def live_queries() -> set[str]:
+        with sessions() as session:
+            return ScanRepository(session).live_search_meshes()
+
     removed = BlobStore(settings.blob_root).collect_garbage(
-        in_use, older_than_seconds=args.older_than_hours * 3600
+        in_use, older_than_seconds=args.older_than_hours * 3600, live_queries=live_queries
     )
     print(f"removed {len(removed)} unreferenced blob(s)")
     return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from service.app import make_graph_sync
+    from service.blobs import BlobStore
+    from service.consistency import check_consistency
+
+    found = _with_store(get_settings())
+    if found is None:
+        return 2
+    sync = make_graph_sync(found)
+    report = check_consistency(
+        sync.sessions,
+        BlobStore(found.blob_root),
+        sync.datasets,
+        found.base_iri,
+        settled=args.settled,
+    )
+    print("\n".join(report.lines()))
+    return 0 if report.ok else 1
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -419,6 +443,17 @@ def build_parser() -> argparse.ArgumentParser:
     gc = blobs_sub.add_parser("gc", help="delete blobs no scan or job file refers to")
     gc.add_argument("--older-than-hours", type=float, default=1.0)
     blobs.set_defaults(handler=_blobs)
+
+    check = sub.add_parser(
+        "check",
+        help="compare rows, blobs, jobs and the store's graphs (exit 1 on a problem)",
+    )
+    check.add_argument(
+        "--settled",
+        action="store_true",
+        help="no work is under way: an unfinished job or an unpushed graph is a problem too",
+    )
+    check.set_defaults(handler=_check)
 
     importer = sub.add_parser("import", help="import records from a CSV spreadsheet")
     importer.add_argument("file")

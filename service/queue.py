@@ -57,6 +57,9 @@ def create_celery(settings: Settings, *, include: Sequence[str] = ()) -> Celery:
         task_default_queue=QUEUES[0],
         task_acks_late=True,
         task_reject_on_worker_lost=True,
+        # a killed pool process (the OOM killer, a crash) held its slot 10 s, Celery's default
+        # wait for a result it might still send; outcomes are job rows, not results
+        worker_lost_wait=1.0,
         task_ignore_result=True,
         result_expires=3600,
         task_time_limit=settings.job_time_limit_seconds,

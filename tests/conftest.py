@@ -170,7 +170,7 @@ def auth(api_keys: dict[str, str]) -> Callable[[str], dict[str, str]]:
 class WorkerProcess:
     """A real ``heritage worker`` in its own process group."""
 
-    def __init__(self, stack: Stack, queues: str, log_path: Path) -> None:
+    def __init__(self, stack: Stack, queues: str, log_path: Path, **env: str) -> None:
         self.log_path = log_path
         self._log = open(log_path, "wb")  # noqa: SIM115
         self.process = subprocess.Popen(
@@ -186,7 +186,7 @@ class WorkerProcess:
                 "--concurrency",
                 "1",
             ],
-            env=stack.child_env(),
+            env=stack.child_env(**env),
             stdout=self._log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
@@ -230,11 +230,12 @@ def worker(stack: Stack, tmp_path_factory: pytest.TempPathFactory) -> Iterator[W
 
 
 @pytest.fixture
-def start_worker(stack: Stack, tmp_path: Path) -> Iterator[Callable[[str], WorkerProcess]]:
+def start_worker(stack: Stack, tmp_path: Path) -> Iterator[Callable[..., WorkerProcess]]:
+    """``start_worker(queues, **env)``: a worker on those queues, with extra variables."""
     started: list[WorkerProcess] = []
 
-    def start(queues: str) -> WorkerProcess:
-        process = WorkerProcess(stack, queues, tmp_path / f"worker-{len(started)}.log")
+    def start(queues: str, **env: str) -> WorkerProcess:
+        process = WorkerProcess(stack, queues, tmp_path / f"worker-{len(started)}.log", **env)
         started.append(process)
         return process
 

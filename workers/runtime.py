@@ -30,6 +30,7 @@ from service.jobs.dispatch import JobDispatcher
 from service.jobs.models import Job, JobFile, JobStatus
 from service.jobs.repository import JobRepository
 from service.settings import Settings, get_settings
+from workers.failpoints import failpoint
 
 log = logging.getLogger(__name__)
 
@@ -87,10 +88,15 @@ class JobContext:
     settings: Settings
     dispatcher: JobDispatcher
     new_blobs: list[str] = field(default_factory=list)
+    #: run once the job's outcome is committed (dropping an input a retry would still need)
+    after_commit: list[Callable[[], None]] = field(default_factory=list)
+    reports: int = 0
 
     def progress(self, fraction: float, message: str) -> None:
         """Report progress; raises `JobCancelled` once the job is no longer this attempt's
         (every report is where a cancelled job stops)."""
+        self.reports += 1
+        failpoint(self.kind, f"progress{self.reports}", self.attempt)
         if self.session.info.get("flushed") and self.session.get_bind().dialect.name == "sqlite":
             # this session holds SQLite's write lock: a heartbeat on another connection would
             # wait for it (up to the busy timeout) and could not be seen before commit anyway
@@ -278,6 +284,7 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
         job = repo.get(job_id)
         assert job is not None
         snapshot = (job.kind, job.scan_id, dict(job.params))
+    failpoint(snapshot[0], "claimed", attempt)
 
     heartbeat = _Heartbeat(rt, job_id, attempt)
     heartbeat.start()
@@ -298,6 +305,7 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     try:
         try:
             outcome = body(ctx)
+            failpoint(snapshot[0], "saved", attempt)
         except JobCancelled:
             log.info("job %s (%s) was cancelled; its files are dropped", job_id, snapshot[0])
             session.rollback()
@@ -328,6 +336,9 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
         )
         if recorded:
             session.commit()
+            failpoint(snapshot[0], "committed", attempt)
+            for action in ctx.after_commit:
+                action()
             return outcome.status
         log.warning("job %s attempt %d lost its claim; discarding its outcome", job_id, attempt)
         session.rollback()

@@ -149,7 +149,13 @@ class JobRepository:
                         Job.status == JobStatus.queued,
                         or_(Job.published_at.is_(None), Job.published_at < republish_before),
                     ),
-                    and_(Job.status == JobStatus.running, Job.heartbeat_at < stale_before),
+                    and_(
+                        Job.status == JobStatus.running,
+                        Job.heartbeat_at < stale_before,
+                        # once per stale period: a dead job's messages would pile up behind
+                        # a busy worker, one every sweep
+                        or_(Job.published_at.is_(None), Job.published_at < stale_before),
+                    ),
                 )
             )
             .order_by(Job.created_at)

@@ -6,7 +6,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from service.db import fetch_page
-from service.jobs.models import Job, JobFile
+from service.jobs.kinds import SEARCH
+from service.jobs.models import Job, JobFile, JobStatus
 from service.scans.models import Scan
 
 
@@ -50,6 +51,14 @@ class ScanRepository:
         scans = self.session.scalars(select(Scan.sha256).where(Scan.sha256.in_(hashes)))
         files = self.session.scalars(select(JobFile.sha256).where(JobFile.sha256.in_(hashes)))
         return {*scans, *files}
+
+    def live_search_meshes(self) -> set[str]:
+        """The query meshes (`BlobStore.query_path` names) a search not yet ended will read."""
+        unfinished = select(Job.params).where(
+            Job.kind == SEARCH.name,
+            Job.status.in_((JobStatus.queued, JobStatus.running)),
+        )
+        return {str(p["query_file"]) for p in self.session.scalars(unfinished) if "query_file" in p}
 
     def delete(self, scan: Scan) -> None:
         self.session.delete(scan)

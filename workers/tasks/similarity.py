@@ -62,7 +62,9 @@ def analyse_query(ctx: JobContext) -> JobOutcome:
         if file_name in ("best-view.png", "saliency.png", "thumbnail.png")
     }
     descriptors = analysis.summary["descriptors"]
-    ctx.blobs.drop_query(name)  # not stored unless asked: only the derived features stay
+    # not stored unless asked: only the derived features stay, once they are committed (a
+    # crash before that must leave the mesh for the retry)
+    ctx.after_commit.append(lambda: ctx.blobs.drop_query(name))
     return JobOutcome.succeeded(
         {
             "filename": ctx.params.get("filename"),
