@@ -354,6 +354,7 @@ def _check(args: argparse.Namespace) -> int:
     found = _with_store(get_settings())
     if found is None:
         return 2
+    logging.getLogger("httpx").setLevel(logging.WARNING)  # not a line per request
     sync = make_graph_sync(found)
     report = check_consistency(
         sync.sessions,

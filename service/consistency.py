@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
-from rdflib import XSD, Graph, Literal
-from rdflib.compare import graph_diff, isomorphic, to_isomorphic
+import pyoxigraph as ox
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -29,6 +29,7 @@ from service.rdf.store import TripleStore
 from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
 
+TSV = "text/tab-separated-values"
 _TERMINAL = {JobStatus.succeeded, JobStatus.failed, JobStatus.cancelled}
 _SUBJECT_MODELS: dict[str, type[HeritageObject | Scan | AttributeAssignment]] = {
     OBJECT: HeritageObject,
@@ -64,16 +65,18 @@ def check_consistency(
     base: str,
     *,
     settled: bool = True,
+    graphs: bool = True,
 ) -> ConsistencyReport:
     """``datasets``: the store's datasets by audience level. ``settled``: no work is expected
     to be under way, so every job must have ended and every graph change reached the store;
     unsettled, unfinished work and pending changes are not problems (the sweeper and the
-    outbox finish them)."""
+    outbox finish them). Without ``graphs`` the store's content is not compared (the rest is
+    a few queries; the graphs are every subject's, built and read back)."""
     report = ConsistencyReport()
     with sessions() as session:
         _check_blobs(session, blobs, report)
         _check_jobs(session, report, settled=settled)
-        _check_graphs(session, datasets, base, report, settled=settled)
+        _check_graphs(session, datasets if graphs else {}, base, report, settled=settled)
     return report
 
 
@@ -159,7 +162,7 @@ def _check_graphs(
             report.problems.append(f"{kind} {subject_id}: the store refused its graph (dead)")
         elif settled:
             report.problems.append(f"{kind} {subject_id}: its graph change never reached the store")
-    waiting = {(kind, subject_id) for kind, subject_id, _ in pending}
+    waiting = {graph_iri(base, kind, subject_id) for kind, subject_id, _ in pending}
     subjects = [
         (kind, subject_id)
         for kind, model in _SUBJECT_MODELS.items()
@@ -167,63 +170,63 @@ def _check_graphs(
     ]
     report.counted["graph subjects"] = len(subjects)
     for level, store in sorted(datasets.items()):
-        stored = set(_graph_names(store, base))
-        expected: set[str] = set()
-        for kind, subject_id in subjects:
-            graph = build_graph(session, base, kind, subject_id, level)
-            if graph is None:
-                continue
-            iri = graph_iri(base, kind, subject_id)
-            expected.add(iri)
-            if (kind, subject_id) in waiting:
+        expected = _expected_quads(session, base, subjects, level)
+        held = _held_quads(store, base)
+        for iri in sorted(set(expected) | set(held)):
+            if iri in waiting:
                 continue  # reported above when it matters
-            held = store.get_graph(iri) if iri in stored else None
-            if held is None:
-                report.problems.append(f"dataset {level}: no graph for {kind} {subject_id}")
-            elif not isomorphic(held, _as_stored(graph)):
-                report.problems.append(
-                    f"dataset {level}: {kind} {subject_id} has a stale graph "
-                    f"({_difference(held, graph)})"
-                )
-        for iri in sorted(stored - expected - {VOCABULARY_GRAPH}):
-            if not _names_waiting(iri, waiting, base):
+            if iri not in held:
+                report.problems.append(f"dataset {level}: no graph {iri}")
+            elif iri not in expected:
                 report.problems.append(f"dataset {level}: graph {iri} describes nothing it may")
+            elif held[iri] != expected[iri]:
+                missing, extra = expected[iri] - held[iri], held[iri] - expected[iri]
+                example = " ".join(min(missing or extra)[1:])
+                report.problems.append(
+                    f"dataset {level}: graph {iri} is stale: {len(missing)} triple(s) missing, "
+                    f"{len(extra)} extra, e.g. {example}"
+                )
 
 
-def _graph_names(store: TripleStore, base: str) -> Iterable[str]:
-    rows = store.select("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } }")
-    for row in rows:
-        iri = row.get("g", {}).get("value", "")
-        if iri.startswith(base):
-            yield iri
+Quads = dict[str, set[tuple[str, str, str, str]]]
 
 
-def _names_waiting(iri: str, waiting: set[tuple[str, str]], base: str) -> bool:
-    return any(graph_iri(base, kind, subject_id) == iri for kind, subject_id in waiting)
+def _by_graph(quads: Iterable[Any]) -> Quads:
+    grouped: Quads = {}
+    for graph, subject, predicate, obj in quads:
+        grouped.setdefault(graph, set()).add((graph, subject, predicate, obj))
+    return grouped
 
 
-def _difference(held: Graph, expected: Graph) -> str:
-    _, extra, missing = graph_diff(to_isomorphic(held), to_isomorphic(_as_stored(expected)))
-    examples = [f"{t[1].n3()} {t[2].n3()}" for t in [*list(missing)[:1], *list(extra)[:1]]]
-    return f"{len(missing)} triple(s) missing, {len(extra)} extra: {'; '.join(examples)}"
-
-
-#: Oxigraph keeps an integer of a derived type (xsd:nonNegativeInteger, xsd:int, ...) as an
-#: xsd:integer, and gives it back so (seen with Oxigraph 0.5.13); the same value, not a change
-_INTEGER_TYPES = {
-    XSD[name]
-    for name in (
-        "nonNegativeInteger", "positiveInteger", "nonPositiveInteger", "negativeInteger",
-        "long", "int", "short", "byte", "unsignedLong", "unsignedInt", "unsignedShort",
-        "unsignedByte",
+def _expected_quads(
+    session: Session, base: str, subjects: list[tuple[str, str]], level: int
+) -> Quads:
+    """The graphs the dataset should hold, as Oxigraph keeps them: loaded into an in-memory
+    store of its own, so a literal comes back in the form the server gives (it keeps an
+    xsd:nonNegativeInteger as an xsd:integer, for one)."""
+    scratch = ox.Store()
+    for kind, subject_id in subjects:
+        graph = build_graph(session, base, kind, subject_id, level)
+        if graph is not None:
+            iri = ox.NamedNode(graph_iri(base, kind, subject_id))
+            data = graph.serialize(format="nt", encoding="utf-8")
+            scratch.bulk_load(data, format=ox.RdfFormat.N_TRIPLES, to_graph=iri)
+    return _by_graph(
+        (str(q.graph_name), str(q.subject), str(q.predicate), str(q.object)) for q in scratch
     )
-}  # fmt: skip
 
 
-def _as_stored(graph: Graph) -> Graph:
-    stored = Graph()
-    for s, p, o in graph:
-        if isinstance(o, Literal) and o.datatype in _INTEGER_TYPES:
-            o = Literal(str(o), datatype=XSD.integer)
-        stored.add((s, p, o))
-    return stored
+def _held_quads(store: TripleStore, base: str) -> Quads:
+    """Every quad of the dataset's graphs under ``base``, in one query."""
+    answer = store.query(
+        "SELECT ?g ?s ?p ?o WHERE { GRAPH ?g { ?s ?p ?o } "
+        f"FILTER(STRSTARTS(STR(?g), {_literal(base)}) && ?g != <{VOCABULARY_GRAPH}>) }}",
+        accept=TSV,
+    )
+    rows = ox.parse_query_results(answer.content, format=ox.QueryResultsFormat.TSV)
+    assert isinstance(rows, ox.QuerySolutions)
+    return _by_graph((str(r["g"]), str(r["s"]), str(r["p"]), str(r["o"])) for r in rows)
+
+
+def _literal(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'

@@ -14,6 +14,7 @@ from fastapi import FastAPI
 
 from service.access.inherit import release_embargoes
 from service.graphs.repository import OutboxRepository, push_after_commit
+from service.jobs.repository import JobRepository
 from service.jobs.service import JobService
 
 log = logging.getLogger(__name__)
@@ -22,6 +23,7 @@ OUTBOX_GRACE_SECONDS = 30.0  # a younger outbox entry is still being pushed by i
 #: after a failed pass (a locked SQLite, a database or broker restarting) the next comes
 #: sooner than the sweep interval: this, doubling up to the interval
 FIRST_RETRY_SECONDS = 0.5
+UNREACHABLE = "unreachable"
 
 
 class JobSweeper(threading.Thread):
@@ -30,6 +32,7 @@ class JobSweeper(threading.Thread):
         self.app = app
         self.stopped = threading.Event()
         self.failures = 0  # passes failed in a row
+        self.broker_run: str | None = None  # as last seen: an id, UNREACHABLE, None (on disk)
 
     def sweep_once(self) -> int:
         state = self.app.state
@@ -41,7 +44,13 @@ class JobSweeper(threading.Thread):
                 outbox.add(kind, subject_id)
             session.commit()
         state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS, due_only=True)
+        broker_restarted = self._broker_restarted()
         with state.session_factory() as session:
+            if broker_restarted:
+                lost = JobRepository(session).unpublish_queued()
+                log.warning(
+                    "the broker is back with new queues: republishing %d queued job(s)", lost
+                )
             due = JobService(session, None, state.settings).sweep()
             session.commit()
         for job_id, kind in due:
@@ -49,6 +58,17 @@ class JobSweeper(threading.Thread):
         if due:
             log.info("republished %d job(s)", len(due))
         return len(due)
+
+    def _broker_restarted(self) -> bool:
+        """Whether the broker's queues may have been lost since the last pass: it restarted
+        (a new run id) or it could not be reached. Without this a queued job whose message
+        went with a restarted Redis waited for `HERITAGE_JOB_REPUBLISH_SECONDS` (an hour)."""
+        try:
+            run = self.app.state.dispatcher.broker_run()
+        except Exception:
+            run = UNREACHABLE
+        previous, self.broker_run = self.broker_run, run
+        return run is not None and run != UNREACHABLE and previous not in (None, run)
 
     def next_wait(self) -> float:
         interval = float(self.app.state.settings.job_sweep_seconds)

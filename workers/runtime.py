@@ -261,6 +261,37 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
     """Run ``body`` for the job if this worker wins the claim; returns the final status,
     or None when another worker has (or had) the job and this delivery is a no-op."""
     rt = runtime()
+    claimed = _while_the_database_is_down(lambda: _claim(rt, job_id, on_failure))
+    if claimed is None or isinstance(claimed, JobStatus):
+        return claimed
+    attempt, snapshot = claimed
+    return _run_claimed(rt, job_id, attempt, snapshot, body, on_failure)
+
+
+#: how long a delivery waits for an unreachable database before its claim (a restart, a
+#: failover) rather than failing: a failed delivery is acknowledged, and its job would wait
+#: for the sweeper's next republish of long-queued jobs (`HERITAGE_JOB_REPUBLISH_SECONDS`)
+DATABASE_WAIT_SECONDS = (0.5, 1, 2, 4, 8, 15, 30, 30, 30)
+
+
+def _while_the_database_is_down(call: Callable[[], Any]) -> Any:
+    from sqlalchemy.exc import OperationalError
+
+    for delay in (*DATABASE_WAIT_SECONDS, None):
+        try:
+            return call()
+        except OperationalError:
+            if delay is None:
+                raise
+            log.warning("the database is unreachable; claiming again in %s s", delay)
+            time.sleep(delay)
+
+
+def _claim(
+    rt: Runtime, job_id: str, on_failure: FailureHook | None
+) -> tuple[int, tuple[str, str | None, dict[str, Any]]] | JobStatus | None:
+    """This worker's attempt number and the job's (kind, scan, params); or the job's status
+    once its attempts ran out, or None when the delivery is a no-op."""
     settings = rt.settings
     stale_before = utcnow() - timedelta(seconds=settings.job_stale_seconds)
     with rt.sessions() as session:
@@ -283,7 +314,18 @@ def run_job(job_id: str, body: Body, *, on_failure: FailureHook | None = None) -
         session.commit()
         job = repo.get(job_id)
         assert job is not None
-        snapshot = (job.kind, job.scan_id, dict(job.params))
+        return attempt, (job.kind, job.scan_id, dict(job.params))
+
+
+def _run_claimed(
+    rt: Runtime,
+    job_id: str,
+    attempt: int,
+    snapshot: tuple[str, str | None, dict[str, Any]],
+    body: Body,
+    on_failure: FailureHook | None,
+) -> JobStatus | None:
+    settings = rt.settings
     failpoint(snapshot[0], "claimed", attempt)
 
     heartbeat = _Heartbeat(rt, job_id, attempt)

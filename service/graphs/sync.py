@@ -27,7 +27,14 @@ from service.access.levels import PRIVATE, Access
 from service.assignments.models import AttributeAssignment
 from service.db import utcnow
 from service.graphs.build import build_graph
-from service.graphs.kinds import ASSIGNMENT, OBJECT, SCAN, VOCABULARY_GRAPH, graph_iri
+from service.graphs.kinds import (
+    ASSIGNMENT,
+    OBJECT,
+    SCAN,
+    SUBJECT_IRI,
+    VOCABULARY_GRAPH,
+    graph_iri,
+)
 from service.graphs.models import GraphOutbox
 from service.graphs.repository import OutboxRepository
 from service.objects.models import HeritageObject
@@ -298,6 +305,9 @@ class GraphSync:
                         continue
                     report.written += level == max(chosen)  # a subject counts once
             stale = [iri for iri in self._stored_graphs(store) if iri not in expected]
+            with self.sessions() as session:
+                # a subject written since the listing above has its own, current graph
+                stale = [iri for iri in stale if not self._wanted_now(session, iri, level)]
             for iri in stale:
                 store.delete_graph(iri)
             report.removed += len(stale)
@@ -311,6 +321,15 @@ class GraphSync:
                 entry.attempts, entry.last_error, entry.dead_at = 1, error, now
             session.commit()
         return report
+
+    def _wanted_now(self, session: Session, iri: str, level: int) -> bool:
+        """Whether the dataset of ``level`` should hold the graph ``iri`` by the rows now."""
+        for kind in SUBJECT_IRI:
+            prefix = graph_iri(self.base, kind, "x")[:-1]  # the IRI of an id, less the id
+            subject_id = iri.removeprefix(prefix)
+            if subject_id != iri and graph_iri(self.base, kind, subject_id) == iri:
+                return build_graph(session, self.base, kind, subject_id, level) is not None
+        return False
 
     def _stored_graphs(self, store: TripleStore) -> list[str]:
         """The named graphs in a dataset under the service's base IRI."""

@@ -29,6 +29,22 @@ class JobDispatcher:
         self.celery = celery
         self.session_factory = session_factory
 
+    def broker_run(self) -> str | None:
+        """The id of the broker's current run, where a restart loses the queues: Redis keeps
+        them in memory (without persistence, as here and in docker-compose), and its
+        ``run_id`` is new at every start. None for a broker that keeps its messages on disk
+        (the embedded filesystem broker). Raises when the broker cannot be reached."""
+        url = str(self.celery.conf.broker_url or "")
+        if not url.startswith(("redis://", "rediss://")):
+            return None
+        import redis
+
+        client = redis.Redis.from_url(url, socket_timeout=2, socket_connect_timeout=2)
+        try:
+            return str(client.info("server")["run_id"])
+        finally:
+            client.close()
+
     def publish(self, job_id: str, kind: str) -> bool:
         job_kind = JOB_KINDS[kind]
         try:

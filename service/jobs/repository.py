@@ -137,6 +137,14 @@ class JobRepository:
     def add_file(self, job_file: JobFile) -> None:
         self.session.add(job_file)
 
+    def unpublish_queued(self) -> int:
+        """Mark every queued job as never published (its message is gone with the broker's
+        queues), so the next sweep publishes it again."""
+        result = self.session.execute(
+            update(Job).where(Job.status == JobStatus.queued).values(published_at=None)
+        )
+        return int(result.rowcount)  # type: ignore[attr-defined]
+
     def to_republish(
         self, *, stale_before: datetime, republish_before: datetime, limit: int = 500
     ) -> Sequence[Job]:

@@ -9,7 +9,9 @@ from service.scans.repository import ScanRepository
 from service.settings import Settings
 
 
-def consistency(settings: Settings, *, settled: bool = True) -> ConsistencyReport:
+def consistency(
+    settings: Settings, *, settled: bool = True, graphs: bool = True
+) -> ConsistencyReport:
     sync = make_graph_sync(settings)
     try:
         # what the sweeper does past its grace period (workers leave their graph changes to
@@ -17,7 +19,7 @@ def consistency(settings: Settings, *, settled: bool = True) -> ConsistencyRepor
         sync.replay()
         return check_consistency(
             sync.sessions, BlobStore(settings.blob_root), sync.datasets, settings.base_iri,
-            settled=settled,
+            settled=settled, graphs=graphs,
         )  # fmt: skip
     finally:
         for store in sync.datasets.values():
@@ -42,7 +44,7 @@ def assert_consistent(settings: Settings, *, collect: bool = False) -> Consisten
                 return ScanRepository(session).live_search_meshes()
 
         blobs.collect_garbage(in_use, older_than_seconds=0, live_queries=live)
-        after = consistency(settings)
+        after = consistency(settings, graphs=False)  # the collection touched only blobs
         assert after.ok and not after.collectable, "\n".join(after.lines())
         return after
     return report

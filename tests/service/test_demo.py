@@ -15,7 +15,7 @@ from ontology.records import ObjectRecord, earliest_day, latest_day
 from ontology.vocabulary import concept
 from service.cli import main
 from synthetic import PATTERN_MOTIFS, PATTERNS, generate_moulding
-from tests.support.serve import Serve, _free_port, wait_for
+from tests.support.serve import Serve, free_port, wait_for
 
 CATALOGUE = demo_catalogue()
 BY_ACCESSION = {item.accession: item for item in CATALOGUE}
@@ -259,5 +259,5 @@ def test_demo_explains_a_bad_key_and_an_absent_service(
     assert "403" in err and "researcher" in err and "--role curator" in err
     assert _total(serve, "/objects") == objects_before
 
-    code, _, err = _demo(capsys, "--url", f"http://127.0.0.1:{_free_port()}", "--key", "k")
+    code, _, err = _demo(capsys, "--url", f"http://127.0.0.1:{free_port()}", "--key", "k")
     assert code == 1 and "not reachable" in err and "heritage serve" in err

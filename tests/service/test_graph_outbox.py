@@ -155,3 +155,26 @@ def test_rebuild_keeps_a_refused_graph_and_removes_stale_ones(
     assert after is not None and len(after) == len(before)  # the old content, untouched
     (entry,) = _entries(session_factory)
     assert entry.subject_id == refused["id"] and entry.dead_at is not None
+
+
+def test_a_rebuild_keeps_the_graph_of_a_record_created_while_it_ran(
+    client, auth, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    """A rebuild lists the subjects, writes their graphs, then removes the graphs of subjects
+    it did not list. A record created in between (an import while start-up refills an empty
+    dataset: seen in the fault suite) has its own graph by then, which must stay."""
+    create(client, auth, buck_record("GJS-B-001"))
+    sync = client.app.state.graph_sync
+    listed = sync._stored_graphs
+    created: list[dict[str, Any]] = []
+
+    def listing_after_a_new_record(store: TripleStore) -> list[str]:
+        if not created:  # once: the record and its graph land after the subjects were listed
+            created.append(create(client, auth, buck_record("GJS-B-002")))
+        return listed(store)  # type: ignore[no-any-return]
+
+    monkeypatch.setattr(sync, "_stored_graphs", listing_after_a_new_record)
+    report = sync.rebuild()
+    assert report.removed == 0
+    for store in sync.datasets.values():
+        assert store.get_graph(created[0]["iri"]) is not None

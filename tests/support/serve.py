@@ -13,6 +13,8 @@ from pathlib import Path
 
 import httpx
 
+from service.settings import Settings
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -51,7 +53,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -61,7 +63,7 @@ class Serve:
     """``heritage serve`` in its own process group, with the embedded defaults."""
 
     def __init__(self, data_dir: Path, log: Path, **env: str) -> None:
-        self.port = _free_port()
+        self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         clean = {k: v for k, v in os.environ.items() if not k.startswith("HERITAGE_")}
         self.env = {
@@ -102,6 +104,26 @@ class Serve:
             cwd=REPO_ROOT,
         )
         return {"Authorization": f"Bearer {out.stdout.strip()}"}
+
+    def settings(self) -> Settings:
+        """This service's settings, as a command on its machine would read them (the
+        embedded store found by its address file)."""
+        fields = {
+            k.removeprefix("HERITAGE_").lower(): v
+            for k, v in self.env.items()
+            if k.startswith("HERITAGE_")
+        }
+        address = Path(self.env["HERITAGE_DATA_DIR"]) / "store.address"
+        if "sparql_url" not in fields and address.is_file():
+            fields["sparql_url"] = address.read_text().strip()
+        return Settings(**fields)
+
+    def kill(self) -> None:
+        """SIGKILL the service, its workers and its store at once, as a power cut would."""
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
+        self._log.close()
 
     def stop(self) -> None:
         if self.process.poll() is None:
