@@ -10,7 +10,7 @@ one every ``--every`` seconds, and the time from the 201 to `ready` is taken for
 
 Target (issue 20): p95 <= 5 s with a busy analysis queue.
 
-    python bench/bench_ingest_latency.py [--uploads 20] [--analyses 3] [--every 2]
+    python bench/bench_ingest_latency.py [--uploads 20] [--analyses 8] [--every 2]
 
 Writes docs/bench/ingest_latency.json.
 """
@@ -79,11 +79,19 @@ def run(layout: str, scratch: Path, heavy: Path, args: argparse.Namespace) -> di
         )
         heavy_id = posted.json()["id"]
         wait_for(lambda: status(serve, heavy_id) == "ready", timeout=600, what="the moulding")
-        for _ in range(args.analyses):
+        asked_for = set()
+        for n in range(args.analyses):
+            # options of their own: an analysis asked for again with the same ones is the
+            # one already waiting
             asked = httpx.post(
-                f"{serve.url}/scans/{heavy_id}/analyses", headers=researcher, json={}, timeout=30
+                f"{serve.url}/scans/{heavy_id}/analyses",
+                headers=researcher,
+                json={"viewpoints": 300 + n},
+                timeout=30,
             )
             assert asked.status_code == 202, asked.text
+            asked_for.add(asked.json()["id"])
+        assert len(asked_for) == args.analyses
         time.sleep(3)  # the first analysis is running
         latencies = []
         for n in range(args.uploads):
@@ -107,13 +115,15 @@ def run(layout: str, scratch: Path, heavy: Path, args: argparse.Namespace) -> di
             timeout=10,
         ).json()
         busy = sum(1 for job in analyses["items"] if job["status"] in ("queued", "running"))
+        done = sum(1 for job in analyses["items"] if job["status"] == "succeeded")
         return {
             "layout": layout,
             "uploads": len(latencies),
             "ready_seconds_p50": round(statistics.median(latencies), 2),
             "ready_seconds_p95": round(percentile(latencies, 0.95), 2),
             "ready_seconds_max": round(max(latencies), 2),
-            "analyses_still_queued_or_running_at_the_end": busy,
+            "analyses_done_by_the_last_ready_upload": done,
+            "analyses_still_queued_or_running_then": busy,
         }
     finally:
         if worker is not None:
@@ -125,7 +135,7 @@ def run(layout: str, scratch: Path, heavy: Path, args: argparse.Namespace) -> di
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--uploads", type=int, default=20)
-    parser.add_argument("--analyses", type=int, default=3)
+    parser.add_argument("--analyses", type=int, default=8)
     parser.add_argument("--every", type=float, default=2.0, help="seconds between uploads")
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "docs/bench/ingest_latency.json")
     args = parser.parse_args()
@@ -139,7 +149,7 @@ def main() -> None:
         "when": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": "2 cores, shared",
         "small_upload": "Laurana bust, 25,160 vertices, 50,000 faces (tests/data/real)",
-        "busy_with": f"{args.analyses} analyses (300 viewpoints) of a 150,000-vertex moulding",
+        "busy_with": f"{args.analyses} analyses (300+ viewpoints) of a 150,000-vertex moulding",
         "target": "p95 ready <= 5 s",
         "runs": runs,
     }

@@ -44,31 +44,31 @@ class JobSweeper(threading.Thread):
                 outbox.add(kind, subject_id)
             session.commit()
         state.graph_sync.replay(older_than_seconds=OUTBOX_GRACE_SECONDS, due_only=True)
-        broker_restarted = self._broker_restarted()
+        run = self._broker_run()
         with state.session_factory() as session:
-            if broker_restarted:
+            if run not in (None, UNREACHABLE) and self.broker_run not in (None, run):
                 lost = JobRepository(session).unpublish_queued()
                 log.warning(
                     "the broker is back with new queues: republishing %d queued job(s)", lost
                 )
             due = JobService(session, None, state.settings).sweep()
             session.commit()
+        self.broker_run = run  # once the republishing is committed: a failed pass retries it
         for job_id, kind in due:
             state.dispatcher.publish(job_id, kind)
         if due:
             log.info("republished %d job(s)", len(due))
         return len(due)
 
-    def _broker_restarted(self) -> bool:
-        """Whether the broker's queues may have been lost since the last pass: it restarted
-        (a new run id) or it could not be reached. Without this a queued job whose message
-        went with a restarted Redis waited for `HERITAGE_JOB_REPUBLISH_SECONDS` (an hour)."""
+    def _broker_run(self) -> str | None:
+        """The broker's run id (`JobDispatcher.broker_run`), UNREACHABLE when it cannot be
+        reached. A new one, or one after an outage, means its queues may be lost: without
+        this a queued job whose message went with a restarted Redis waited for
+        `HERITAGE_JOB_REPUBLISH_SECONDS` (an hour)."""
         try:
-            run = self.app.state.dispatcher.broker_run()
+            return self.app.state.dispatcher.broker_run()
         except Exception:
-            run = UNREACHABLE
-        previous, self.broker_run = self.broker_run, run
-        return run is not None and run != UNREACHABLE and previous not in (None, run)
+            return UNREACHABLE
 
     def next_wait(self) -> float:
         interval = float(self.app.state.settings.job_sweep_seconds)

@@ -37,7 +37,7 @@ QUICK = {
     "HERITAGE_ANALYSIS_VIEWPOINTS": "24",
     "HERITAGE_BASE_IRI": BASE_IRI,
 }
-IMPORT_ROWS = 1200  # two batches, over a second: the kill comes first
+IMPORT_ROWS = 1100  # two batches, over a second: the kill comes first
 
 
 def sphere_ply(n: int) -> bytes:

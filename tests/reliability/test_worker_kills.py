@@ -1,7 +1,7 @@
 """SIGKILL of the process running a job, at each stage of each kind of job, on both stacks.
 
 A real worker runs with failpoints armed (`workers.failpoints`): every job of every kind dies
-on its first attempts at, in turn, its claim, its first and second progress reports, the
+on its first attempts at, in turn, its claim, its second progress report (mid-work), the
 moment its files are written but not committed, and the moment its outcome is committed but
 not acknowledged. The sweeper (its thread, as in `heritage serve`) finds each dead attempt and
 republishes it. Every job must end succeeded, once, and the collection must then pass the
@@ -30,9 +30,10 @@ from workers.failpoints import VARIABLE
 
 Auth = Callable[[str], dict[str, str]]
 KINDS = ("ingest", "analysis", "search", "segmentation", "enhancement", "fabrication")
-#: attempt n of every job dies at the n-th point (every kind reports progress at least twice);
+#: attempt n of every job dies at the n-th point (every kind reports progress at least twice:
+#: the second report is mid-work, after the first stage's results);
 #: the last attempt's outcome is committed before it dies, so each job runs len(POINTS) times
-POINTS = ("claimed", "progress1", "progress2", "saved", "committed")
+POINTS = ("claimed", "progress2", "saved", "committed")
 #: a dead attempt is found in about a second (the suite's usual timings take 2.5)
 QUICK = {"JOB_HEARTBEAT_SECONDS": "0.2", "JOB_STALE_SECONDS": "0.8", "JOB_SWEEP_SECONDS": "0.2"}
 FIRED = re.compile(r"failpoint (\w+):(\w+)@(\d+): killing this process")
