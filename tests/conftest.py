@@ -170,7 +170,9 @@ def auth(api_keys: dict[str, str]) -> Callable[[str], dict[str, str]]:
 class WorkerProcess:
     """A real ``heritage worker`` in its own process group."""
 
-    def __init__(self, stack: Stack, queues: str, log_path: Path, **env: str) -> None:
+    def __init__(
+        self, stack: Stack, queues: str, log_path: Path, concurrency: int = 1, **env: str
+    ) -> None:
         self.log_path = log_path
         self._log = open(log_path, "wb")  # noqa: SIM115
         self.process = subprocess.Popen(
@@ -184,7 +186,7 @@ class WorkerProcess:
                 "--include",
                 "tests.support.jobs",
                 "--concurrency",
-                "1",
+                str(concurrency),
             ],
             env=stack.child_env(**env),
             stdout=self._log,
@@ -231,11 +233,13 @@ def worker(stack: Stack, tmp_path_factory: pytest.TempPathFactory) -> Iterator[W
 
 @pytest.fixture
 def start_worker(stack: Stack, tmp_path: Path) -> Iterator[Callable[..., WorkerProcess]]:
-    """``start_worker(queues, **env)``: a worker on those queues, with extra variables."""
+    """``start_worker(queues, concurrency=1, **env)``: a worker on those queues, with extra
+    variables."""
     started: list[WorkerProcess] = []
 
-    def start(queues: str, **env: str) -> WorkerProcess:
-        process = WorkerProcess(stack, queues, tmp_path / f"worker-{len(started)}.log", **env)
+    def start(queues: str, concurrency: int = 1, **env: str) -> WorkerProcess:
+        log = tmp_path / f"worker-{len(started)}.log"
+        process = WorkerProcess(stack, queues, log, concurrency, **env)
         started.append(process)
         return process
 

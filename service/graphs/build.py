@@ -99,7 +99,7 @@ def build_graph(
     derived = session.execute(
         select(Job, JobFile).join(JobFile, JobFile.job_id == Job.id).where(Job.scan_id == scan.id)
     )
-    for job, job_file in derived.tuples():
+    for job, job_file in derived:
         if job_file.access.visible_to(level, now):  # an order's files are its fabricator's
             graph += derived_file_graph(base, job, job_file)
     return graph

@@ -73,6 +73,7 @@ def test_every_job_survives_a_kill_at_every_stage(  # type: ignore[no-untyped-de
     armed = ",".join(f"{k}:{p}@{n}" for k in KINDS for n, p in enumerate(POINTS, start=1))
     worker = start_worker(
         "ingest,analysis,fabrication,similarity",
+        concurrency=2,  # one job runs while another waits for its dead attempt to go stale
         **{VARIABLE: armed, "HERITAGE_ANALYSIS_VIEWPOINTS": "24"},
         **{f"HERITAGE_{name}": value for name, value in QUICK.items()},
     )
