@@ -73,6 +73,7 @@ class Soak:
         self.mouldings: list[str] = []
         self.uploaded: list[str] = []
         self.statuses: Counter[str] = Counter()
+        self.by_route: dict[str, Counter[int]] = defaultdict(Counter)
         self.server_errors: list[str] = []
         self.latencies: list[tuple[float, float]] = []  # (when, seconds) of GET /scans/{id}
         self.rss: list[tuple[float, dict[str, int]]] = []
@@ -94,6 +95,7 @@ class Soak:
     def note(self, what: str, status: int) -> None:
         with self.lock:
             self.statuses[f"{status // 100}xx"] += 1
+            self.by_route[what][status] += 1
             if status >= 500:
                 self.server_errors.append(f"{what}: {status}")
 
@@ -278,6 +280,7 @@ def summarise(soak: Soak, minutes: float, drained_seconds: float) -> dict[str, A
     return {
         "minutes": minutes,
         "requests": dict(soak.statuses),
+        "requests_by_route": {route: dict(c) for route, c in sorted(soak.by_route.items())},
         "server_errors": soak.server_errors,
         "uploads": len(soak.uploaded),
         "get_scan_after_warmup": {

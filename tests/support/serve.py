@@ -113,6 +113,7 @@ class Serve:
             for k, v in self.env.items()
             if k.startswith("HERITAGE_")
         }
+        fields.setdefault("base_iri", f"{self.url}/")  # as `serve` names its IRIs unset
         address = Path(self.env["HERITAGE_DATA_DIR"]) / "store.address"
         if "sparql_url" not in fields and address.is_file():
             fields["sparql_url"] = address.read_text().strip()
