@@ -58,7 +58,7 @@ SPARQL = (
     "SELECT ?o ?label WHERE { ?o a crm:E22_Human-Made_Object ; ?p ?label "
     "FILTER(isLiteral(?label)) } LIMIT 50"
 )
-PATTERNS = ("egg-and-dart", "bead-and-reel", "dentil", "acanthus")
+PATTERNS = ("egg-and-dart", "bead-and-reel", "dentil", "leaf")
 
 
 class Soak:
@@ -75,6 +75,7 @@ class Soak:
         self.statuses: Counter[str] = Counter()
         self.by_route: dict[str, Counter[int]] = defaultdict(Counter)
         self.server_errors: list[str] = []
+        self.actor_errors: list[str] = []
         self.latencies: list[tuple[float, float]] = []  # (when, seconds) of GET /scans/{id}
         self.rss: list[tuple[float, dict[str, int]]] = []
         self.lock = threading.Lock()
@@ -90,6 +91,9 @@ class Soak:
                     act(client)
                 except httpx.HTTPError as exc:
                     self.note(f"{act.__name__}: {type(exc).__name__}", 599)
+                except Exception as exc:  # the actor's own mistake: counted, and it goes on
+                    with self.lock:
+                        self.actor_errors.append(f"{act.__name__}: {exc!r}"[:300])
                 due += period
 
     def note(self, what: str, status: int) -> None:
@@ -282,6 +286,7 @@ def summarise(soak: Soak, minutes: float, drained_seconds: float) -> dict[str, A
         "requests": dict(soak.statuses),
         "requests_by_route": {route: dict(c) for route, c in sorted(soak.by_route.items())},
         "server_errors": soak.server_errors,
+        "load_generator_errors": soak.actor_errors,
         "uploads": len(soak.uploaded),
         "get_scan_after_warmup": {
             "requests": len(after),
