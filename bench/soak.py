@@ -295,6 +295,14 @@ def summarise(soak: Soak, minutes: float, drained_seconds: float) -> dict[str, A
             "max_ms": round(1000 * max(after), 1) if after else None,
         },
         "rss": growth,
+        # the whole series, to tell a high-water mark that levels off from a leak
+        "rss_series_mib": [
+            {
+                "minute": round((t - soak.start) / 60, 1),
+                **{k: round(v / 2**20) for k, v in r.items()},
+            }
+            for t, r in soak.rss
+        ],
         "drained_after_load_seconds": round(drained_seconds, 1),
     }
 
