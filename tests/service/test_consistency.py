@@ -8,6 +8,7 @@ from ontology.namespaces import CRM
 from service.access.levels import PUBLIC
 from service.consistency import ConsistencyReport, check_consistency
 from service.settings import Settings
+from tests.service.test_graphs_in_store import _ingest_settled
 from tests.service.test_objects import buck_record, create
 from tests.service.test_scans import upload
 from tests.support import meshes
@@ -27,11 +28,11 @@ def test_a_sound_collection_passes_and_each_kind_of_damage_is_found(  # type: ig
     buck = create(client, auth, buck_record())
     vertices, faces = meshes.box_mesh()
     scan = upload(client, auth, meshes.write_ply(tmp_path / "box.ply", vertices, faces)).json()
-    sound = _check(client)  # the ingest is queued (no worker here): not yet a problem
+    _ingest_settled(client, scan)  # the suite's shared worker may be ingesting it
+    client.app.state.graph_sync.replay()  # type: ignore[attr-defined]  # as the sweeper would
+    sound = _check(client)
     assert sound.ok, sound.lines()
     assert sound.counted["scans"] == 1 and sound.counted["graph subjects"] == 2
-    settled = _check(client, settled=True)
-    assert any("ingest" in p and "still queued" in p for p in settled.problems), settled.lines()
 
     public = client.app.state.graph_sync.datasets[PUBLIC]  # type: ignore[attr-defined]
     # a graph of the public dataset changed behind the service's back, one removed, one extra
@@ -51,4 +52,7 @@ def test_a_sound_collection_passes_and_each_kind_of_damage_is_found(  # type: ig
     assert f"dataset {PUBLIC}: no graph <{settings.base_iri}scans/{scan['id']}>" in text
     assert f"dataset {PUBLIC}: graph <{extra}> describes nothing it may" in text
     assert len(damaged.problems) == 4, damaged.lines()  # the other datasets are sound
+    if client.get(f"/scans/{scan['id']}").json()["status"] == "pending":  # no worker took it
+        settled = _check(client, settled=True)
+        assert any("ingest" in p and "still queued" in p for p in settled.problems)
     assert [c for c in damaged.collectable if "referenced by no scan" in c]

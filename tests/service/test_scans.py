@@ -161,7 +161,9 @@ def test_listing_filters_and_pages(client, auth, tmp_path) -> None:  # type: ign
         status: client.get("/scans", params={"status": status}).json()
         for status in ("pending", "ready", "rejected", "failed")
     }
-    assert sum(page["total"] for page in by_status.values()) == 3  # a worker may be ingesting
+    # a worker may be ingesting: a scan seen pending may be ready by the next request
+    counted = sum(page["total"] for page in by_status.values())
+    assert 3 <= counted <= 3 + by_status["pending"]["total"]
     assert all(
         item["status"] == status for status, page in by_status.items() for item in page["items"]
     )
