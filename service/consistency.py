@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import pyoxigraph as ox
+from rdflib import Literal
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -28,8 +29,8 @@ from service.objects.models import HeritageObject
 from service.rdf.store import TripleStore
 from service.scans.models import Scan, ScanStatus
 from service.scans.repository import ScanRepository
+from service.sparql.formats import TSV
 
-TSV = "text/tab-separated-values"
 _TERMINAL = {JobStatus.succeeded, JobStatus.failed, JobStatus.cancelled}
 _SUBJECT_MODELS: dict[str, type[HeritageObject | Scan | AttributeAssignment]] = {
     OBJECT: HeritageObject,
@@ -220,13 +221,9 @@ def _held_quads(store: TripleStore, base: str) -> Quads:
     """Every quad of the dataset's graphs under ``base``, in one query."""
     answer = store.query(
         "SELECT ?g ?s ?p ?o WHERE { GRAPH ?g { ?s ?p ?o } "
-        f"FILTER(STRSTARTS(STR(?g), {_literal(base)}) && ?g != <{VOCABULARY_GRAPH}>) }}",
+        f"FILTER(STRSTARTS(STR(?g), {Literal(base).n3()}) && ?g != <{VOCABULARY_GRAPH}>) }}",
         accept=TSV,
     )
     rows = ox.parse_query_results(answer.content, format=ox.QueryResultsFormat.TSV)
     assert isinstance(rows, ox.QuerySolutions)
     return _by_graph((str(r["g"]), str(r["s"]), str(r["p"]), str(r["o"])) for r in rows)
-
-
-def _literal(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
