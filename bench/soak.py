@@ -16,7 +16,8 @@ answers do, and its latency counts from when it was due):
 Measured after ``--warmup-minutes``: server errors (any 5xx), lost uploads (answered 201 but
 not `ready` once the work has drained), the p50/p99 of `GET /scans/{id}` while the workers
 run, and the RSS of every process (the API, each worker and its pool, the store), sampled
-every 15 s: growth from the end of the warm-up to the end. Then the consistency check.
+every 15 s: growth of each process's floor (its least RSS in 3 minutes) from the end of
+the warm-up to the end. Then the consistency check.
 
 Targets (issue 20): 0 lost uploads, 0 server errors, p99 `GET /scans/{id}` <= 100 ms,
 RSS of every process flat (<= 10 % growth after the warm-up).
@@ -83,7 +84,11 @@ class Soak:
     # -- the actors ---------------------------------------------------------------------
 
     def every(self, period: float, act: Callable[[httpx.Client], None]) -> None:
-        with httpx.Client(base_url=self.serve.url, timeout=60) as client:
+        # Idle connections are dropped after 2 s, before uvicorn's keep-alive timeout (5 s)
+        # closes them: an actor due every 5 s otherwise sent requests down a connection the
+        # server was closing (2 ReadErrors in 30 minutes, the client's race, not the server's)
+        limits = httpx.Limits(keepalive_expiry=2.0)
+        with httpx.Client(base_url=self.serve.url, timeout=60, limits=limits) as client:
             due = time.monotonic()
             while due < self.end:
                 time.sleep(max(0.0, due - time.monotonic()))
@@ -262,6 +267,10 @@ def seed(soak: Soak) -> None:
         created.raise_for_status()
 
 
+#: RSS samples (15 s apart) whose least value is a window's floor: 3 minutes
+FLOOR_SAMPLES = 12
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
@@ -271,11 +280,13 @@ def summarise(soak: Soak, minutes: float, drained_seconds: float) -> dict[str, A
     after = [took for when, took in soak.latencies if when >= soak.warmup_end]
     samples = [(t, r) for t, r in soak.rss if t >= soak.warmup_end]
     growth: dict[str, dict[str, float]] = {}
-    if len(samples) >= 6:
-        first, last = samples[:3], samples[-3:]
+    if len(samples) >= 2 * FLOOR_SAMPLES:
+        # The floor of each window, not its mean: a pool process sampled mid-job holds that
+        # job's mesh (500 MiB more, then freed); what a leak raises is the floor between jobs.
+        first, last = samples[:FLOOR_SAMPLES], samples[-FLOOR_SAMPLES:]
         for role in sorted({role for _, r in samples for role in r}):
-            begin = statistics.mean(r.get(role, 0) for _, r in first) / 2**20
-            end = statistics.mean(r.get(role, 0) for _, r in last) / 2**20
+            begin = min(r.get(role, 0) for _, r in first) / 2**20
+            end = min(r.get(role, 0) for _, r in last) / 2**20
             growth[role] = {
                 "after_warmup_mib": round(begin, 1),
                 "at_end_mib": round(end, 1),

@@ -25,6 +25,7 @@ import asyncio
 import contextlib
 import ctypes
 import faulthandler
+import logging
 import os
 import signal
 import socket
@@ -46,6 +47,8 @@ from starlette.routing import Mount, Route
 from starlette.types import Receive, Scope, Send
 
 from service.rdf.endpoints import DATASETS_PATH
+
+log = logging.getLogger(__name__)
 
 _malloc_trim: Callable[[int], int] | None
 try:  # glibc: hand freed heap pages back after each query (see `_give_back_memory`)
@@ -516,6 +519,12 @@ def main(argv: list[str] | None = None) -> int:
         help="also hold this dataset, under /datasets/NAME (its data beside --location's, in "
         "LOCATION-NAME); repeatable",
     )
+    parser.add_argument(
+        "--flush-seconds",
+        type=float,
+        default=FLUSH_SECONDS,
+        help="write the stores' in-memory buffers to disk this often (0: never)",
+    )
     args = parser.parse_args(argv)
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1`: where is it stuck?
     store = ox.Store(str(args.location)) if args.location else ox.Store()
@@ -525,6 +534,11 @@ def main(argv: list[str] | None = None) -> int:
     }
     options = ServerOptions(args.union_default_graph, args.timeout_s)
     app = create_store_app(store, options, datasets)
+    if args.location and args.flush_seconds > 0:
+        stores = (store, *datasets.values())
+        threading.Thread(
+            target=_flush_every, args=(stores, args.flush_seconds), daemon=True
+        ).start()
     listener = bind_private_socket(args.socket)
     print(f"Listening for requests at unix:{args.socket}", flush=True)
     # uvicorn re-raises the SIGTERM it stopped on; under the default handler the process
@@ -538,6 +552,23 @@ def main(argv: list[str] | None = None) -> int:
         for held in (store, *datasets.values()):
             held.flush()
     return 0
+
+
+#: RocksDB keeps each write in memory tables until it flushes them, which it does only when
+#: they are full: graphs replaced at a few a second grew the store's memory by 1.4 MiB a
+#: minute for the whole 30-minute soak, and past 1.6 GiB in a test that wrote faster (it
+#: fell again at RocksDB's own flush). Flushing every 30 s kept that test at 140 MiB.
+FLUSH_SECONDS = 30.0
+
+
+def _flush_every(stores: Iterable[ox.Store], seconds: float) -> None:
+    while True:
+        time.sleep(seconds)
+        for held in stores:
+            try:
+                held.flush()
+            except OSError:  # a full or read-only disk: the writes fail and say so
+                log.warning("flushing the store failed", exc_info=True)
 
 
 def dataset_location(location: Path, name: str) -> Path:
