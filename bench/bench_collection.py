@@ -2,7 +2,7 @@
 
 1. Bulk import of a synthetic collection spreadsheet (`heritage import`): records/s
    (target >= 2,000/s).
-2. The example queries of docs/queries/ against the imported collection (100,000 objects,
+2. The example queries of ontology/queries/ against the imported collection (100,000 objects,
    about 4 million triples): p50 through the service's /sparql (target <= 50 ms) and the
    endpoint's overhead over the store queried directly (target <= 20 %), in one run.
 
@@ -201,7 +201,7 @@ def measure(kind: str, sheet: Path, scratch: Path, objects: int, repeat: int) ->
         triple_count = int(count[0]["n"]["value"])
         queries = {}
         curator = serve.key("curator")  # answered from the whole collection, as `direct`
-        for path in sorted((REPO_ROOT / "docs" / "queries").glob("*.rq")):
+        for path in sorted((REPO_ROOT / "ontology" / "queries").glob("*.rq")):
             query = path.read_text()
             timed_queries(f"{serve.url}/sparql", query, 2, curator)  # warm both caches
             d = statistics.median(timed_direct(direct, query, repeat))

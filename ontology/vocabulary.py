@@ -14,6 +14,8 @@ __all__ = [
     "SCHEMES",
     "Concept",
     "concept",
+    "label_of",
+    "matches_of",
     "concepts_in",
     "load_crmdig_alignment",
     "load_turtle",
@@ -200,3 +202,24 @@ def made_from_kinds(kind: str) -> frozenset[str]:
         for slug in concepts_in("object-types")
         if {concept(slug), *graph.transitive_objects(concept(slug), SKOS.broader)} & allowed
     )
+
+
+def label_of(slug: str) -> str:
+    """The concept's English preferred label; the slug itself when the vocabulary lacks it."""
+    found = _concepts().get(slug)
+    return found.label if found is not None else slug
+
+
+@cache
+def matches_of(slug: str) -> tuple[str, ...]:
+    """The IRIs (Getty AAT, Historic England FISH) the concept is an exact or close match of,
+    sorted; empty when it has none or there is no such concept."""
+    found = _concepts().get(slug)
+    if found is None:
+        return ()
+    graph = load_vocabulary()
+    linked = {
+        *graph.objects(found.iri, SKOS.exactMatch),
+        *graph.objects(found.iri, SKOS.closeMatch),
+    }
+    return tuple(sorted(str(iri) for iri in linked if isinstance(iri, URIRef)))

@@ -13,6 +13,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse, PlainTextResponse
+from fastapi.staticfiles import StaticFiles
 from sqlalchemy import text
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -44,6 +45,11 @@ from service.sparql.routes import router as sparql_router
 from service.sweeper import JobSweeper
 from service.timing import ServerTimingMiddleware
 from service.vocabulary_routes import router as vocabulary_router
+from service.web.account_pages import router as account_router
+from service.web.pages import router as pages_router
+from service.web.render import STATIC, error_page
+from service.web.tool_pages import router as tools_router
+from service.web.work_pages import router as work_router
 
 log = logging.getLogger(__name__)
 
@@ -98,6 +104,8 @@ ROUTERS = (
     jobs_router, keys_router, audit_router, objects_router, assignments_router, sparql_router,
     vocabulary_router,
 )  # fmt: skip
+#: The pages (service.web), after the API: the API's routes win wherever both could match.
+WEB_ROUTERS = (pages_router, work_router, account_router, tools_router)
 
 
 def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> FastAPI:
@@ -150,6 +158,8 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         version=__version__,
         summary="Scans of architectural ornament: upload, describe, analyse, fabricate.",
         lifespan=lifespan,
+        docs_url=None,  # served by service.web.tool_pages from the vendored Swagger UI
+        redoc_url=None,
     )
     app.add_middleware(HttpHabitsMiddleware)
     app.add_middleware(JsonBodyLimitMiddleware, max_bytes=settings.max_json_bytes)
@@ -163,9 +173,12 @@ def create_app(settings: Settings | None = None, *, sweep_jobs: bool = True) -> 
         )
     app.add_middleware(AuditMiddleware)
     app.add_middleware(ServerTimingMiddleware)
-    install_problem_handlers(app)
+    install_problem_handlers(app, html=error_page)
     for router in ROUTERS:
         app.include_router(router)
+    for router in WEB_ROUTERS:
+        app.include_router(router)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.get("/health", tags=["health"])
     def health() -> JSONResponse:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import Annotated
+from typing import Annotated, NamedTuple
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
@@ -27,6 +27,7 @@ from service.restoration.service import RestorationService
 from service.scans.service import ScanService
 from service.settings import Settings
 from service.similarity.service import SimilarityService
+from service.web import session as web_session
 
 
 # Cheap dependencies are async: a sync one costs a thread-pool hop per request.
@@ -54,6 +55,9 @@ def _session(request: Request) -> Iterator[Session]:
         if key is not None:
             set_viewer(session, Viewer.of_role(key.role, key.id))
         request.state.api_key = key
+        # what the pages show of the key, kept apart from the ORM row, which a closed
+        # session expires (an error page renders after that)
+        request.state.signed_in = SignedIn.of(key)
         yield session
     finally:
         session.rollback()
@@ -61,16 +65,47 @@ def _session(request: Request) -> Iterator[Session]:
 
 
 def authenticate(request: Request, session: Session) -> ApiKey | None:
-    """The caller's key, ``None`` without an Authorization header; 401 for a bad one."""
+    """The caller's key, ``None`` without one; 401 for a bad Authorization header. A key may
+    also come from the pages' sign-in cookie (`service.web.session`): a stale one signs the
+    caller out, and a write it authenticates must carry the CSRF token (else 403)."""
     header = request.headers.get("authorization")
     if header is None:
-        return None
+        return _cookie_key(request, session)
     scheme, _, secret = header.partition(" ")
     if scheme.lower() != "bearer" or not secret.strip():
         raise Unauthorized("send the API key as 'Authorization: Bearer <key>'")
     key = KeyService(session).authenticate(secret.strip())
     setattr(request.state, AUDIT_KEY, (key.id, key.role))  # who, for the audit log
     return key
+
+
+def _cookie_key(request: Request, session: Session) -> ApiKey | None:
+    secret = web_session.cookie_secret(request)
+    if secret is None:
+        return None
+    try:
+        key = KeyService(session).authenticate(secret)
+    except Unauthorized:  # revoked or expired since: signed out
+        return None
+    if request.method not in web_session.SAFE_METHODS and not web_session.csrf_ok(
+        secret, request.headers.get(web_session.CSRF_HEADER)
+    ):
+        raise Forbidden(
+            "a write signed in by the pages' cookie must send its CSRF token "
+            "(the X-CSRF-Token header); API clients send 'Authorization: Bearer <key>'"
+        )
+    setattr(request.state, AUDIT_KEY, (key.id, key.role))
+    return key
+
+
+class SignedIn(NamedTuple):
+    id: str
+    role: str
+    name: str
+
+    @classmethod
+    def of(cls, key: ApiKey | None) -> SignedIn | None:
+        return cls(key.id, key.role, key.name) if key is not None else None
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Callable
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as SQLAlchemyTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -137,9 +138,28 @@ def problem_responses(*errors: type[AppError]) -> dict[int | str, dict[str, Any]
     }
 
 
-def install_problem_handlers(app: FastAPI) -> None:
+#: Renders a problem as a page for the pages' routes (they set ``request.state.page``).
+HtmlProblem = Callable[[Request, dict[str, Any]], Response]
+
+
+def install_problem_handlers(app: FastAPI, html: HtmlProblem | None = None) -> None:
+    def respond(
+        request: Request,
+        body: dict[str, Any],
+        headers: dict[str, str] | None = None,
+        *,
+        unrouted: bool = False,
+    ) -> Response:
+        # a page's error, or a browser navigating to an address no route serves
+        navigating = unrouted and request.headers.get("accept", "").startswith("text/html")
+        if html is not None and (getattr(request.state, "page", False) or navigating):
+            shown = html(request, body)
+            shown.headers.update(headers or {})
+            return shown
+        return problem_response(body, headers)
+
     @app.exception_handler(AppError)
-    async def _app_error(request: Request, exc: AppError) -> JSONResponse:
+    async def _app_error(request: Request, exc: AppError) -> Response:
         body = problem(
             exc.status,
             exc.title,
@@ -148,10 +168,10 @@ def install_problem_handlers(app: FastAPI) -> None:
             instance=request.url.path,
             **exc.extensions,
         )
-        return problem_response(body, exc.headers)
+        return respond(request, body, exc.headers)
 
     @app.exception_handler(RequestValidationError)
-    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+    async def _validation(request: Request, exc: RequestValidationError) -> Response:
         errors = [
             {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
             for e in exc.errors()
@@ -165,10 +185,10 @@ def install_problem_handlers(app: FastAPI) -> None:
             instance=request.url.path,
             errors=errors,
         )
-        return problem_response(body)
+        return respond(request, body)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
         slug = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
         body = problem(
             exc.status_code,
@@ -177,11 +197,11 @@ def install_problem_handlers(app: FastAPI) -> None:
             type_slug=slug,
             instance=request.url.path,
         )
-        return problem_response(body, getattr(exc, "headers", None))
+        return respond(request, body, getattr(exc, "headers", None), unrouted=True)
 
     @app.exception_handler(SQLAlchemyTimeout)
     @app.exception_handler(OperationalError)
-    async def _database_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    async def _database_unavailable(request: Request, exc: Exception) -> Response:
         # Overload (no free connection) or a database that is down: retryable, not a bug.
         log.warning("database unavailable on %s %s: %s", request.method, request.url.path, exc)
         body = problem(
@@ -191,10 +211,10 @@ def install_problem_handlers(app: FastAPI) -> None:
             type_slug=ServiceUnavailable.type_slug,
             instance=request.url.path,
         )
-        return problem_response(body, {"Retry-After": "5"})
+        return respond(request, body, {"Retry-After": "5"})
 
     @app.exception_handler(Exception)
-    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    async def _unexpected(request: Request, exc: Exception) -> Response:
         log.exception("unhandled error on %s %s", request.method, request.url.path)
         body = problem(
             500,
@@ -203,4 +223,4 @@ def install_problem_handlers(app: FastAPI) -> None:
             type_slug="internal-error",
             instance=request.url.path,
         )
-        return problem_response(body)
+        return respond(request, body)

@@ -4,6 +4,7 @@ from service.assignments.models import AttributeAssignment
 from service.graphs.models import GraphOutbox
 from service.jobs.models import Job, JobFile
 from service.keys.models import ApiKey
+from service.objects.facets import ObjectFacet
 from service.objects.models import HeritageObject, ObjectScan
 from service.scans.models import Scan
 from service.similarity.models import ScanFeatures
@@ -15,6 +16,7 @@ __all__ = [
     "HeritageObject",
     "Job",
     "JobFile",
+    "ObjectFacet",
     "ObjectScan",
     "Scan",
     "ScanFeatures",

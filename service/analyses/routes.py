@@ -1,5 +1,6 @@
 """The analysis of a scan: its figures, and the pictures a curator looks at to see why two
-scans were matched (the best view, the saliency on it, a thumbnail, the coloured mesh)."""
+scans were matched (the best view, the saliency on it, a thumbnail, the coloured mesh, the
+web copy for a browser 3D viewer)."""
 
 from __future__ import annotations
 
@@ -61,6 +62,7 @@ def get_analysis(scan_id: str, analyses: AnalysesDep, blobs: BlobsDep) -> Analys
             "saliency_picture": f"/scans/{scan_id}/saliency.png",
             "thumbnail": f"/scans/{scan_id}/thumbnail.png",
             "saliency_mesh": f"/scans/{scan_id}/saliency.ply",
+            "web_copy": f"/scans/{scan_id}/web.glb",
             "job": f"/jobs/{done.id}",
         }
     return AnalysisOut(
@@ -113,4 +115,11 @@ _picture_route(
 )
 _picture_route(
     "saliency.ply", "application/x-ply", "The scan with per-vertex saliency colours (binary PLY)."
+)
+_picture_route(
+    "web.glb",
+    "model/gltf-binary",
+    "The web copy for a browser 3D viewer: the analysis's simplification (about 100 k faces) "
+    "as binary glTF 2.0, Y-up, centred, in the scan's units, its colours as COLOR_0 and the "
+    "saliency in [0, 1] as the vertex attribute _SALIENCY.",
 )

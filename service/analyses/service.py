@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from service.errors import Conflict, NotFound
@@ -22,6 +24,7 @@ PICTURES = {
     "thumbnail.png": "thumbnail.png",
     "preview.png": "preview.png",
     "saliency.ply": "saliency.ply",
+    "web.glb": "web.glb",
 }
 
 
@@ -46,6 +49,17 @@ class AnalysisService:
         newest = self.jobs.latest_for_scan(scan_id, ANALYSIS.name)
         pending = newest if newest is not None and newest is not done else None
         return done, pending
+
+    def analysed(self, scan_ids: Iterable[str]) -> set[str]:
+        """Which of these scans have a finished analysis (pictures to show) that the
+        session's viewer may see."""
+        wanted = sorted(set(scan_ids))
+        if not wanted:
+            return set()
+        query = select(Job.scan_id).where(
+            Job.scan_id.in_(wanted), Job.kind == ANALYSIS.name, Job.status == JobStatus.succeeded
+        )
+        return {scan_id for scan_id in self.session.scalars(query.distinct()) if scan_id}
 
     def file(self, scan_id: str, picture: str) -> JobFile:
         done, pending = self.latest(scan_id)

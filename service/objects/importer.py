@@ -38,6 +38,7 @@ from service.db import utcnow
 from service.graphs.kinds import OBJECT
 from service.graphs.models import GraphOutbox
 from service.graphs.sync import GraphSync
+from service.objects.facets import ObjectFacet, facet_rows
 from service.objects.models import HeritageObject, ObjectScan
 from service.objects.repository import ObjectRepository
 from service.objects.service import accession_of
@@ -379,6 +380,10 @@ def _insert_batch(
                 for _, object_id, r in batch
             ],
         )
+        # a Core insert skips the flush that derives them too (service.objects.facets)
+        facets = [row for _, object_id, r in batch for row in facet_rows(object_id, r)]
+        if facets:
+            session.execute(insert(ObjectFacet), facets)
         links = [
             {"object_id": object_id, "scan_id": link.scan}
             for _, object_id, r in batch

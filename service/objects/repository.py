@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 from service.access.inherit import refresh_about_object, refresh_scans
 from service.db import fetch_page
 from service.objects.models import HeritageObject, ObjectScan
-from service.scans.models import Scan
+from service.scans.models import Scan, ScanStatus
 
 
 class ObjectRepository:
@@ -54,6 +54,21 @@ class ObjectRepository:
                 select(HeritageObject.id).where(HeritageObject.made_from_id == object_id)
             )
         )
+
+    def first_ready_scans(self, object_ids: Sequence[str]) -> dict[str, str]:
+        """Each object's first ready scan (by id) that the session's viewer may see."""
+        if not object_ids:
+            return {}
+        rows = self.session.execute(
+            select(ObjectScan.object_id, ObjectScan.scan_id)
+            .join(Scan, Scan.id == ObjectScan.scan_id)
+            .where(ObjectScan.object_id.in_(object_ids), Scan.status == ScanStatus.ready)
+            .order_by(ObjectScan.object_id, ObjectScan.scan_id)
+        )
+        first: dict[str, str] = {}
+        for object_id, scan_id in rows:
+            first.setdefault(object_id, scan_id)
+        return first
 
     def objects_of_scan(self, scan_id: str) -> list[str]:
         return list(

@@ -27,6 +27,7 @@ from service.sparql.proxy import (
     _open_answer,
     _streamed,
 )
+from service.web.session import cookie_secret
 
 AUDIENCE_NAMES = {PUBLIC: "public", RESTRICTED: "restricted", PRIVATE: "curators'"}
 
@@ -101,11 +102,11 @@ async def _admit(request: Request) -> tuple[Slot, int]:
             per_client=int(getattr(settings, "sparql_anonymous_per_client", 2)),
             total=int(getattr(settings, "sparql_anonymous_total", 4)),
         )
-    if request.headers.get("authorization") is not None and hasattr(
-        request.app.state, "session_factory"
-    ):
+    signed_in = request.headers.get("authorization") is not None or cookie_secret(request)
+    if signed_in and hasattr(request.app.state, "session_factory"):
         key = await run_in_threadpool(_authenticate, request)
-        return gate.enter(None), Viewer.of_role(key.role if key else None).level
+        if key is not None:  # (a stale sign-in cookie is no key: anyone's gate and level)
+            return gate.enter(None), Viewer.of_role(key.role).level
     return gate.enter(request.client.host if request.client else "unknown"), PUBLIC
 
 

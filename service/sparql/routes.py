@@ -50,7 +50,9 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
+from starlette.concurrency import run_in_threadpool
 
+from service.deps import SignedIn, authenticate
 from service.errors import Unauthorized, problem_responses
 from service.rdf.store import AsyncTripleStore, TripleStore
 from service.sparql.answer import _answer
@@ -58,6 +60,7 @@ from service.sparql.formats import GRAPH_TYPES, RESULT_SET_TYPES, ROW_LIMIT_HEAD
 from service.sparql.limits import QueryLimits, _query_limits
 from service.sparql.problems import SPARQL_ERRORS, _unavailable
 from service.sparql.protocol import FORM, SPARQL_QUERY, _posted_query, protocol_query
+from service.web.tool_pages import sparql_editor, wants_editor
 
 router = APIRouter(tags=["sparql"])
 
@@ -139,9 +142,19 @@ async def sparql_get(request: Request, datasets: DatasetsDep, limits: QueryLimit
     `application/n-triples`, `application/ld+json`, `application/rdf+xml`. SELECT results
     stop after the row limit, with `X-Result-Truncated: true`.
     """
+    if wants_editor(request):  # a browser: the query editor (service.web.tool_pages)
+        return await run_in_threadpool(_editor, request)
     return await _answer(
         request, protocol_query(request.query_params.multi_items()), datasets, limits
     )
+
+
+def _editor(request: Request) -> Response:
+    # the page shows who is signed in: read the sign-in cookie as the pages do
+    with request.app.state.session_factory() as session:
+        request.state.signed_in = SignedIn.of(authenticate(request, session))
+    request.state.page = True
+    return sparql_editor(request)
 
 
 @router.post(

@@ -34,6 +34,7 @@ PUBLIC_READS = {
     ("GET", "/scans/{scan_id}/views/best.png"),
     ("GET", "/scans/{scan_id}/saliency.png"),
     ("GET", "/scans/{scan_id}/thumbnail.png"),
+    ("GET", "/scans/{scan_id}/web.glb"),
     ("GET", "/scans/{scan_id}/preview.png"),
     ("GET", "/scans/{scan_id}/saliency.ply"),
     ("GET", "/scans/{scan_id}/similar"),

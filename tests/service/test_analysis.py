@@ -20,9 +20,17 @@ from tests.service.test_scans import upload, wait_ingested
 from tests.support import meshes
 from tests.support.serve import Serve, wait_for
 from workers.geometry.mesh_io import load_mesh
+from workers.geometry.web_copy import glb_json
 
 Auth = Callable[[str], dict[str, str]]
-PICTURES = ("views/best.png", "saliency.png", "thumbnail.png", "preview.png", "saliency.ply")
+PICTURES = (
+    "views/best.png",
+    "saliency.png",
+    "thumbnail.png",
+    "preview.png",
+    "saliency.ply",
+    "web.glb",
+)
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +82,7 @@ def test_analysis_computes_and_serves_every_picture(
         "thumbnail.png",
         "preview.png",
         "saliency.ply",
+        "web.glb",
         "analysis.json",
     } <= names
 
@@ -113,6 +122,13 @@ def test_analysis_computes_and_serves_every_picture(
     assert sum(summary["descriptors"]["saliency_histogram"]) == pytest.approx(1.0)
     assert set(summary["timings"]) >= {"saliency_s", "best_view_s"}
     assert analysis["links"]["best_view"] == f"/scans/{scan_id}/views/best.png"
+    assert analysis["links"]["web_copy"] == f"/scans/{scan_id}/web.glb"
+    assert summary["web_copy"]["faces"] == summary["simplified"]["faces"]
+    assert "web_copy_s" in summary["timings"]
+    web = client.get(f"/scans/{scan_id}/web.glb")
+    assert web.headers["content-type"] == "model/gltf-binary"
+    assert web.content[:4] == b"glTF" and len(web.content) == summary["web_copy"]["bytes"]
+    assert glb_json(web.content)["scenes"][0]["extras"]["units"] == "mm"
 
     # each picture is a D9 Data Object derived from the scan by a D3 Formal Derivation
     turtle = client.get(f"/scans/{scan_id}", headers={"Accept": "text/turtle"}).text

@@ -1,4 +1,4 @@
-"""The example queries in docs/queries/, run through /sparql against a seeded collection."""
+"""The example queries in ontology/queries/, run through /sparql against a seeded collection."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ontology.namespaces import HER
 from tests.service.test_objects import buck_record, create, mould_record, moulding_record
 from tests.support import meshes
 
-QUERIES = Path(__file__).resolve().parents[2] / "docs" / "queries"
+QUERIES = Path(__file__).resolve().parents[2] / "ontology" / "queries"
 
 
 def select(client, name: str) -> list[dict[str, str]]:  # type: ignore[no-untyped-def]

@@ -93,17 +93,18 @@ class Serve:
         except httpx.HTTPError:
             return False
 
+    def secret(self, role: str, name: str = "") -> str:
+        """A new key's secret, from the CLI."""
+        out = subprocess.run(
+            [sys.executable, "-m", "service.cli", "keys", "create", "--role", role,
+             *(["--name", name] if name else [])],
+            env=self.env, capture_output=True, text=True, check=True, cwd=REPO_ROOT,
+        )  # fmt: skip
+        return out.stdout.strip()
+
     def key(self, role: str) -> dict[str, str]:
         """A new key from the CLI, as an Authorization header."""
-        out = subprocess.run(
-            [sys.executable, "-m", "service.cli", "keys", "create", "--role", role],
-            env=self.env,
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=REPO_ROOT,
-        )
-        return {"Authorization": f"Bearer {out.stdout.strip()}"}
+        return {"Authorization": f"Bearer {self.secret(role)}"}
 
     def settings(self) -> Settings:
         """This service's settings, as a command on its machine would read them (the

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from workers.geometry.decimate import working_mesh
 from workers.geometry.diffusion_saliency import STEPS
@@ -33,6 +34,7 @@ from workers.geometry.saliency import DEFAULT_READING, mesh_saliency
 from workers.geometry.simplify import map_to_vertices, simplify
 from workers.geometry.up_axis import UpAxis, estimate_up_axis
 from workers.geometry.views import BestView, best_view, render_best_view
+from workers.geometry.web_copy import web_copy_glb
 
 __all__ = ["MeshAnalysis", "analyse_mesh"]
 
@@ -76,6 +78,7 @@ def analyse_mesh(
     preview_size: int = 512,
     thumbnail_size: int = 256,
     whole_mesh_faces: int = 2_000_000,
+    units: str | None = None,
     progress: Progress | None = None,
 ) -> MeshAnalysis:
     """Analyse one scan.
@@ -83,7 +86,8 @@ def analyse_mesh(
     Simplify to ``target_faces``, compute the saliency on the simplification and map it back
     to every vertex, choose the best view over ``viewpoints`` candidates, render the best
     view and the saliency picture of the full mesh, compute every registered descriptor and
-    the flat-boundary fraction, and encode the saliency-coloured PLY.
+    the flat-boundary fraction, encode the saliency-coloured PLY, and write the web copy
+    (the simplification as a GLB with its colours and saliency).
 
     Parameters
     ----------
@@ -110,6 +114,8 @@ def analyse_mesh(
         above this many faces reduced by vertex clustering to about this many first. The
         pictures, descriptors and the coloured mesh are of the working mesh; the saliency is
         returned for every original vertex.
+    units : str, optional
+        The scan's length unit, recorded in the web copy's extras (nothing is scaled).
     progress : callable(fraction, message), optional
         Called with a fraction in [0, 1] and a message before each stage.
 
@@ -118,9 +124,12 @@ def analyse_mesh(
     MeshAnalysis
         ``files`` holds ``best-view.png`` (grayscale, the similarity descriptor),
         ``saliency.png``, ``preview.png`` (colour), ``thumbnail.png`` (colour),
-        ``saliency.ply`` (the working mesh with saliency colours) and ``saliency.npy``
-        (float32 per original vertex); ``summary`` the sizes, saliency range, best view,
-        descriptors, flat-boundary fraction with its mould probability, and per-stage timings.
+        ``saliency.ply`` (the working mesh with saliency colours), ``saliency.npy``
+        (float32 per original vertex) and ``web.glb`` (the simplification for a browser
+        viewer, :func:`workers.geometry.web_copy.web_copy_glb`: Y-up, centred, in the scan's
+        units, its colours as ``COLOR_0`` and the saliency in [0, 1] as ``_SALIENCY``);
+        ``summary`` the sizes, saliency range, best view, descriptors, flat-boundary fraction
+        with its mould probability, the web copy's size, and per-stage timings.
 
     References
     ----------
@@ -204,6 +213,16 @@ def analyse_mesh(
     )
     timed("coloured_mesh_s", started)
 
+    started = time.perf_counter()
+    report(0.9, f"web copy of {len(small_faces):,} faces")
+    small_colours = None
+    if colours is not None:  # the nearest working vertex's colour
+        small_colours = colours[_nearest(work_v, small_vertices)]
+    web = web_copy_glb(
+        small_vertices, small_faces, small_saliency, small_colours, up=up.vector, units=units
+    )
+    timed("web_copy_s", started)
+
     summary = {
         "vertices": len(vertices),
         "faces": len(faces),
@@ -234,6 +253,12 @@ def analyse_mesh(
             "image_size": view_size,
         },
         "descriptors": descriptors,
+        "web_copy": {
+            "bytes": len(web),
+            "vertices": len(small_vertices),
+            "faces": len(small_faces),
+            "coloured": colours is not None,
+        },
         "flat_boundary": {
             "fraction": flat_fraction,
             "mould_probability": mould_probability(flat_fraction),
@@ -247,8 +272,16 @@ def analyse_mesh(
         "thumbnail.png": (png_bytes(thumbnail(preview, thumbnail_size)), "image/png"),
         "saliency.ply": (coloured, "application/x-ply"),
         "saliency.npy": (_npy(saliency.astype(np.float32)), "application/x-npy"),
+        "web.glb": (web, "model/gltf-binary"),
     }
     return MeshAnalysis(saliency, best, files, summary)
+
+
+def _nearest(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """The index of each query's nearest point (exact; the unbalanced tree builds faster)."""
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    index: np.ndarray = tree.query(queries, k=1)[1]
+    return index
 
 
 def _npy(array: np.ndarray) -> bytes:

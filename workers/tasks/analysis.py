@@ -44,6 +44,7 @@ def analyse_scan(ctx: JobContext) -> JobOutcome:
         up=declared_up_axis(scan.up_axis, scan.format),  # None: estimated in the analysis
         vertex_colors=mesh.vertex_colors,
         whole_mesh_faces=settings.analysis_whole_mesh_faces,
+        units=scan.units,  # recorded in web.glb's extras
         progress=ctx.progress,
     )
     # the last progress report before this session writes: on SQLite a heartbeat's write
