@@ -6,7 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 from fastapi import Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 from rdflib import Graph
 
 from ontology.jsonld import EXPANDED_PROFILE, compacted
@@ -23,6 +23,7 @@ RDF_FORMATS = {  # media type -> rdflib serializer
     "application/n-triples": "nt",
 }
 OFFERS = [JSON, *RDF_FORMATS]
+HTML = "text/html"
 NEGOTIATED_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {"content": {media: {} for media in RDF_FORMATS}},
     406: {"description": "None of the offered representations is acceptable"},
@@ -34,12 +35,18 @@ def represent(
     json_body: Callable[[], Any],
     graph: Callable[[], Graph],
     headers: dict[str, str] | None = None,
+    page: str | None = None,
 ) -> Response:
-    """JSON or one of the RDF serialisations, whichever the Accept header prefers."""
-    chosen = negotiate(request.headers.get("accept"), OFFERS)
+    """JSON or one of the RDF serialisations, whichever the Accept header prefers; a browser
+    (preferring HTML) following the resource's IRI is sent to its ``page`` instead (303, as
+    the W3C's "Cool URIs for the Semantic Web" has it for a thing and its description)."""
+    offers = [*OFFERS, HTML] if page else OFFERS  # last: ``*/*`` alone still gets JSON
+    chosen = negotiate(request.headers.get("accept"), offers)
     if chosen is None:
-        raise NotAcceptable(f"this resource is available as {', '.join(OFFERS)}")
+        raise NotAcceptable(f"this resource is available as {', '.join(offers)}")
     vary = {"Vary": "Accept", **(headers or {})}
+    if chosen == HTML and page:
+        return RedirectResponse(page, status_code=303, headers={"Vary": "Accept"})
     if chosen == JSON:
         return JSONResponse(json_body(), headers=vary)
     return rdf_response(graph(), chosen, vary, request=request)

@@ -152,6 +152,7 @@ def get_object(
         lambda: ObjectOut.of(obj, objects.shown(obj), base=settings.base_iri).as_json(),
         lambda: objects.graph(obj),
         headers={"ETag": _etag(obj.version)},
+        page=f"/view/objects/{obj.id}",
     )
 
 

@@ -108,6 +108,7 @@ def get_scan(
         request,
         lambda: ScanOut.of(scan, ingest_job_id=job.id if job else None).model_dump(mode="json"),
         lambda: scans.graph(scan_id),
+        page=f"/view/scans/{scan.id}",
     )
 
 

@@ -29,7 +29,17 @@ def _local(target: str | None) -> str:
 
 @router.get("/sign-in", response_class=HTMLResponse)
 async def sign_in_form(request: Request, next: str | None = None) -> HTMLResponse:  # noqa: A002
-    return page(request, "sign_in.html", next=_local(next), error=None)
+    return _form(request, _local(next), error=None)
+
+
+def _form(request: Request, target: str, error: str | None, status_code: int = 200) -> HTMLResponse:
+    token = web_session.sign_in_token(request)
+    response = page(
+        request, "sign_in.html", status_code=status_code, next=target, error=error,
+        sign_in_token=token,
+    )  # fmt: skip
+    web_session.offer_sign_in(response, request, token)
+    return response
 
 
 @router.post("/sign-in", response_class=HTMLResponse)
@@ -37,19 +47,27 @@ def sign_in(
     request: Request,
     key: Annotated[str, Form(max_length=200)],
     next: Annotated[str, Form(max_length=2000)] = "/",  # noqa: A002
+    csrf_token: Annotated[str, Form(max_length=200)] = "",
 ) -> Response:
+    if not web_session.sign_in_token_ok(request, csrf_token):
+        # a form another site made, or ours kept open past an hour: offer a fresh one
+        return _form(
+            request, _local(next), status_code=403,
+            error="This sign-in form has expired or came from another site: sign in again here.",
+        )  # fmt: skip
     # its own session, not SessionDep's: that one would read the cookie of a visitor signed
     # in already (changing keys), and refuse this form's post for want of a CSRF token
     try:
         with request.app.state.session_factory() as session:
             KeyService(session).authenticate(key.strip())
     except Unauthorized as exc:
-        return page(
-            request, "sign_in.html", status_code=401, next=_local(next),
+        return _form(
+            request, _local(next), status_code=401,
             error=f"That key does not sign in: {exc.detail}.",
         )  # fmt: skip
     response = RedirectResponse(_local(next), status_code=303)
     web_session.sign_in(response, request, key.strip())
+    response.delete_cookie(web_session.SIGN_IN_COOKIE, path="/sign-in")
     return response
 
 

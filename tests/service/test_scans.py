@@ -151,6 +151,14 @@ def test_file_download_with_range_and_filename(client, auth, tmp_path) -> None: 
     assert past.status_code == 416
 
 
+def test_a_browser_following_a_scan_iri_is_sent_to_its_page(client, auth, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    scan_id = upload(client, auth, _box_files(tmp_path)["ply-binary"]).json()["id"]
+    browser = {"Accept": "text/html,application/xhtml+xml,*/*;q=0.8"}
+    opened = client.get(f"/scans/{scan_id}", headers=browser, follow_redirects=False)
+    assert (opened.status_code, opened.headers["location"]) == (303, f"/view/scans/{scan_id}")
+    assert client.get(f"/scans/{scan_id}").json()["id"] == scan_id
+
+
 def test_listing_filters_and_pages(client, auth, tmp_path) -> None:  # type: ignore[no-untyped-def]
     files = _box_files(tmp_path)
     for kind in ("ply-binary", "ply-ascii", "obj"):

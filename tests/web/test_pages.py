@@ -41,9 +41,18 @@ def parsed(html: str) -> Links:
     return links
 
 
+def sign_in_form(client: TestClient, target: str = "/") -> dict[str, str]:
+    """The sign-in form's fields, as the page gives them (its token set in its cookie too)."""
+    form = client.get("/sign-in", headers=BROWSER)
+    fields = {str(i["name"]): str(i.get("value") or "") for i in parsed(form.text).inputs}
+    assert fields["csrf_token"], "the form carries its token"
+    return fields | {"next": target}
+
+
 def sign_in(client: TestClient, secret: str) -> str:
     """Sign in through the form; returns the page's CSRF token."""
-    response = client.post("/sign-in", data={"key": secret, "next": "/"}, follow_redirects=False)
+    fields = sign_in_form(client) | {"key": secret}
+    response = client.post("/sign-in", data=fields, follow_redirects=False)
     assert response.status_code == 303, response.text
     cookie = response.headers["set-cookie"]
     assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict")
@@ -110,6 +119,25 @@ def test_the_object_page_shows_the_record_and_its_chain(client, auth: Auth) -> N
     assert client.get(f"/view/objects/{moulding['id']}/record.exe").status_code == 422
 
 
+def test_a_browser_following_an_iri_is_sent_to_its_page(client, auth: Auth) -> None:  # type: ignore[no-untyped-def]
+    buck = create(client, auth, buck_record())
+    iri = buck["iri"]
+    assert iri.endswith(f"/objects/{buck['id']}")
+    opened = client.get(f"/objects/{buck['id']}", headers=BROWSER, follow_redirects=False)
+    assert opened.status_code == 303
+    assert opened.headers["location"] == f"/view/objects/{buck['id']}"
+    assert "Accept" in opened.headers["vary"]
+    # programs get what they got before: JSON by default and for */*, RDF when asked
+    assert client.get(f"/objects/{buck['id']}").headers["content-type"] == "application/json"
+    anything = client.get(f"/objects/{buck['id']}", headers={"Accept": "*/*"})
+    assert anything.headers["content-type"] == "application/json"
+    turtle = client.get(f"/objects/{buck['id']}", headers={"Accept": "text/turtle"})
+    assert turtle.headers["content-type"].startswith("text/turtle")
+    # a browser may not see a private one's page by this way either
+    hidden = create(client, auth, buck_record("GJS-B-009") | {"visibility": "private"})
+    assert client.get(f"/objects/{hidden['id']}", headers=BROWSER).status_code == 404
+
+
 def test_a_missing_object_is_an_html_404_page(client) -> None:  # type: ignore[no-untyped-def]
     page = client.get("/view/objects/nope", headers=BROWSER)
     assert page.status_code == 404
@@ -143,16 +171,32 @@ def test_signing_in_keeps_the_key_in_a_cookie_and_writes_need_the_csrf_token(  #
 
 
 def test_a_wrong_key_does_not_sign_in(client) -> None:  # type: ignore[no-untyped-def]
-    response = client.post("/sign-in", data={"key": "nope", "next": "/"}, follow_redirects=False)
+    fields = sign_in_form(client) | {"key": "nope"}
+    response = client.post("/sign-in", data=fields, follow_redirects=False)
     assert response.status_code == 401
-    assert "does not sign in" in response.text and "set-cookie" not in response.headers
+    assert "does not sign in" in response.text
+    assert "heritage_key" not in response.headers.get("set-cookie", "")
+
+
+def test_another_sites_sign_in_form_does_not_sign_in(client, api_keys) -> None:  # type: ignore[no-untyped-def]
+    """Login CSRF: a form on another site posting the other site's key. Its post carries no
+    sign-in cookie (SameSite=Strict), or a token that is not the cookie's."""
+    key = api_keys["researcher"]
+    bare = client.post("/sign-in", data={"key": key, "next": "/"}, follow_redirects=False)
+    assert bare.status_code == 403 and "another site" in bare.text
+    assert "heritage_key" not in bare.headers.get("set-cookie", "")
+    fields = sign_in_form(client) | {"key": key, "csrf_token": "x" * 43}
+    forged = client.post("/sign-in", data=fields, follow_redirects=False)
+    assert forged.status_code == 403
+    assert "Signed in as" not in client.get("/", headers=BROWSER).text
+    # the refusal offers a fresh form that does sign in
+    assert sign_in(client, key)
 
 
 @pytest.mark.parametrize("target", ["https://evil.example/", "//evil.example/x", "javascript:x"])
 def test_signing_in_never_sends_the_visitor_to_another_site(client, api_keys, target) -> None:  # type: ignore[no-untyped-def]
-    response = client.post(
-        "/sign-in", data={"key": api_keys["researcher"], "next": target}, follow_redirects=False
-    )
+    fields = sign_in_form(client, target) | {"key": api_keys["researcher"]}
+    response = client.post("/sign-in", data=fields, follow_redirects=False)
     assert response.headers["location"] == "/"
 
 
