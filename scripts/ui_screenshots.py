@@ -106,7 +106,12 @@ def main() -> None:
                 page.locator("#uploads li a", has_text="open the scan").wait_for(timeout=300_000)
                 shoot(page, args.out, "upload")
                 page.goto(f"{serve.url}/view/scans/{scan_id}/fabricate")
+                # a motif cut from the scan first: an order from a motif with a period gets
+                # the comparison of direct printing with casting in moulds
+                with page.expect_navigation(timeout=300_000):
+                    page.get_by_role("button", name="Cut a motif from the scan").click()
                 page.get_by_label("Product").select_option("motif")
+                page.get_by_label("Moulding to replace (mm)").fill("1200")
                 page.get_by_role("button", name="Order", exact=True).click()
                 page.locator("#result img").first.wait_for(timeout=300_000)
                 shoot(page, args.out, "fabricate")

@@ -8,6 +8,7 @@ test also runs against PostgreSQL and Redis, in a database created for this run.
 from __future__ import annotations
 
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -18,6 +19,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit, urlunsplit
 
 import pytest
 from fastapi.testclient import TestClient
@@ -33,8 +35,23 @@ from service.rdf import EmbeddedStoreProcess, OxigraphProcess, StoreChild
 from service.settings import Settings
 from tests.support.serve import REPO_ROOT, wait_for  # noqa: F401  (re-exported for tests)
 
+
+def _broker_of_this_process(url: str) -> str:
+    """The broker's Redis database for this pytest process: under pytest-xdist each worker
+    (gw0, gw1, ...) counts down from the given database, so their queues and flushes never
+    meet; without xdist, the given one."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if not url or not worker.startswith("gw"):
+        return url
+    parts = urlsplit(url)
+    database = int(parts.path.strip("/") or 0) - int(worker[2:])
+    if database < 0:
+        raise RuntimeError(f"{url}: too few Redis databases below it for xdist {worker}")
+    return urlunsplit(parts._replace(path=f"/{database}"))
+
+
 TEST_DATABASE_URL = os.environ.get("HERITAGE_TEST_DATABASE_URL", "")
-TEST_BROKER_URL = os.environ.get("HERITAGE_TEST_BROKER_URL", "")
+TEST_BROKER_URL = _broker_of_this_process(os.environ.get("HERITAGE_TEST_BROKER_URL", ""))
 BACKENDS = ["embedded"] + (["scaled"] if TEST_DATABASE_URL and TEST_BROKER_URL else [])
 
 # Fast job timings so tests of recovery take seconds, not minutes.
@@ -252,3 +269,50 @@ def start_worker(stack: Stack, tmp_path: Path) -> Iterator[Callable[..., WorkerP
 def blob_files(settings: Settings) -> Callable[[], list[Path]]:
     """Every file in the blob store, staging included (to prove nothing is left behind)."""
     return lambda: sorted(p for p in settings.blob_root.rglob("*") if p.is_file())
+
+
+_PARAMETERS = re.compile(r"\[(.*)\]$")
+
+
+def backend_of(nodeid: str) -> str:
+    """The backend a test runs on ("embedded", "scaled"), "" for a test on neither."""
+    found = _PARAMETERS.search(nodeid)
+    ids = found.group(1).split("-") if found else []
+    return next((b for b in ("embedded", "scaled") if b in ids), "")
+
+
+def backend_scope(nodeid: str) -> str:
+    """A test's unit of work under xdist: its module and the backend it runs on. A worker
+    then runs one backend's modules before the other's, as pytest orders them without
+    xdist: grouped by module alone, each switch of backend rebuilt the session's stack
+    (databases, stores, a worker process), dozens of times a run."""
+    module, backend = nodeid.split("::", 1)[0], backend_of(nodeid)
+    return f"{module}::{backend}" if backend else module
+
+
+def _run_order(item: pytest.Item) -> tuple[int, int]:
+    slow = item.get_closest_marker("slow") is not None
+    return (0 if slow else 1, {"embedded": 0, "": 1, "scaled": 2}[backend_of(item.nodeid)])
+
+
+@pytest.hookimpl(wrapper=True)  # after pytest has grouped the items by the stack's parameter
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> Iterator[None]:
+    """The slow tests first, then the rest; within each, one backend's tests before the
+    other's. xdist hands out modules in this order: the few long tests (servers, kills, the
+    browser) start early rather than leave one process working alone at the end, and a
+    process switches backends (rebuilding its stack) about twice."""
+    yield
+    items.sort(key=_run_order)  # stable: a module's tests stay in pytest's order
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
+    if config.getoption("dist") != "loadscope":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class ByModuleAndBackend(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return backend_scope(nodeid)
+
+    return ByModuleAndBackend(config, log)

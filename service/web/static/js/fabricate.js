@@ -42,6 +42,31 @@
     return list;
   }
 
+  // The two workflows of the paper's §5.3 side by side: a row per measure, "–" where a
+  // workflow has no such cost (direct printing pours no silicone).
+  const WORKFLOW_ROWS = [
+    ["Pieces printed", "pieces", "printed_pieces"],
+    ["Print time (h)", "print_hours", "print_hours"],
+    ["Printer material (g)", "printed_material_g", "printed_material_g"],
+    ["Silicone (g)", null, "silicone_g"],
+    ["Plaster casts", null, "casts"],
+    ["Plaster (g)", null, "plaster_g"],
+  ];
+
+  function workflowTable(w) {
+    const cell = (part, key) => {
+      const value = key && part ? part[key] : undefined;
+      return el("td", {}, value === undefined ? "–" : String(typeof value === "number" ? +value.toFixed(2) : value));
+    };
+    const rows = WORKFLOW_ROWS.map(([label, direct, moulds]) =>
+      el("tr", {}, el("th", { scope: "row" }, label), cell(w.direct, direct), cell(w.moulds, moulds)));
+    rows.push(el("tr", {}, el("th", { scope: "row" }, "How"), cell(w.direct, "note"), cell(w.moulds, "note")));
+    return el("table", { class: "workflows" },
+      el("caption", {}, `To replace ${+Number(w.order_length_mm).toFixed(1)} mm of moulding: ${w.motifs} repeats of the motif`),
+      el("thead", {}, el("tr", {}, el("th", { scope: "col" }, "Measure"), el("th", { scope: "col" }, "Printed directly"), el("th", { scope: "col" }, "Cast in moulds"))),
+      el("tbody", {}, rows));
+  }
+
   function show(job) {
     const summary = job.result || {};
     const pieces = summary.pieces || [];
@@ -53,10 +78,10 @@
       el("span", { class: "downloads" }, el("a", { href: p.files.stl, download: `${p.name}.stl` }, "STL"), " · ",
         el("a", { href: p.files["3mf"], download: `${p.name}.3mf` }, "3MF")))));
     const blocks = [el("p", {}, job.message || ""), facts(summary), cards];
+    if (summary.workflows) blocks.push(el("h3", {}, "Direct printing or casting in moulds"), workflowTable(summary.workflows));
     for (const [key, value] of Object.entries(summary)) {
-      if (value && typeof value === "object" && !Array.isArray(value)) {
-        blocks.push(el("h3", {}, key.replaceAll("_", " ")));
-        blocks.push(el("pre", { class: "report" }, JSON.stringify(value, null, 2)));
+      if (key !== "workflows" && value && typeof value === "object" && !Array.isArray(value)) {
+        blocks.push(el("h3", {}, key.replaceAll("_", " ")), facts(value));
       }
     }
     blocks.push(el("p", {}, el("a", { href: `/jobs/${job.id}/files/order.3mf`, download: "order.3mf" }, "All printed pieces (order.3mf)")));
