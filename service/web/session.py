@@ -46,16 +46,23 @@ def cookie_secret(request: Request) -> str | None:
     return secret or None
 
 
-def sign_in(response: Response, request: Request, secret: str) -> None:
+def _strict_cookie(
+    response: Response, request: Request, name: str, value: str, *, max_age: int, path: str
+) -> None:
+    """A cookie no script reads and no other site's request carries (Secure behind HTTPS)."""
     response.set_cookie(
-        COOKIE,
-        secret,
-        max_age=MAX_AGE_SECONDS,
-        path="/",
+        name,
+        value,
+        max_age=max_age,
+        path=path,
         httponly=True,
         samesite="strict",
         secure=request.url.scheme == "https",
     )
+
+
+def sign_in(response: Response, request: Request, secret: str) -> None:
+    _strict_cookie(response, request, COOKIE, secret, max_age=MAX_AGE_SECONDS, path="/")
 
 
 def sign_out(response: Response) -> None:
@@ -69,14 +76,8 @@ def sign_in_token(request: Request) -> str:
 
 
 def offer_sign_in(response: Response, request: Request, token: str) -> None:
-    response.set_cookie(
-        SIGN_IN_COOKIE,
-        token,
-        max_age=SIGN_IN_FORM_SECONDS,
-        path="/sign-in",
-        httponly=True,
-        samesite="strict",
-        secure=request.url.scheme == "https",
+    _strict_cookie(
+        response, request, SIGN_IN_COOKIE, token, max_age=SIGN_IN_FORM_SECONDS, path="/sign-in"
     )
 
 
