@@ -44,7 +44,7 @@ def shoot(page, out: Path, name: str, *, full: bool = True) -> None:  # type: ig
         page.evaluate("() => window.scrollTo(0, 0)")
     path = out / f"{name}.png"
     page.screenshot(path=str(path), full_page=full)
-    print(f"  {path.relative_to(REPO_ROOT)}")
+    print(f"  {path.relative_to(REPO_ROOT) if path.is_relative_to(REPO_ROOT) else path}")
 
 
 def main() -> None:

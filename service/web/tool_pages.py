@@ -46,13 +46,22 @@ def wants_editor(request: Request) -> bool:
 
 @router.get("/docs", response_class=HTMLResponse)
 async def swagger_ui() -> HTMLResponse:
-    return get_swagger_ui_html(
+    page = get_swagger_ui_html(
         openapi_url="/openapi.json",
         title="Heritage 3D repository · API",
         swagger_js_url=asset("vendor/swagger-ui/swagger-ui-bundle.js"),
         swagger_css_url=asset("vendor/swagger-ui/swagger-ui.css"),
         swagger_favicon_url=asset("vendor/swagger-ui/favicon-32x32.png"),
     )
+    # FastAPI's page names no language: screen readers then guess the voice (axe: serious);
+    # and Swagger UI's colours that fail contrast are darkened after its own style sheet
+    contrast = f'<link rel="stylesheet" href="{asset("swagger-contrast.css")}">\n</head>'
+    body = (
+        bytes(page.body)
+        .replace(b"<html>", b'<html lang="en">', 1)
+        .replace(b"</head>", contrast.encode(), 1)
+    )
+    return HTMLResponse(body, status_code=page.status_code)
 
 
 def sparql_editor(request: Request) -> HTMLResponse:

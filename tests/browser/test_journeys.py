@@ -16,7 +16,13 @@ import trimesh
 from demo import demo_catalogue
 from synthetic import generate_moulding
 from tests.browser.conftest import Site
-from tests.browser.support import assert_accessible, drawn_fraction, settle, sign_in
+from tests.browser.support import (
+    assert_accessible,
+    axe_violations,
+    drawn_fraction,
+    settle,
+    sign_in,
+)
 from workers.geometry.mesh_write import encode_ply
 
 pytestmark = pytest.mark.slow
@@ -55,6 +61,11 @@ def test_a_visitor_filters_the_collection_by_keyboard_and_opens_a_record(site: S
     for path in ("/sign-in", "/licences", "/view/objects/nope"):  # the form, a list, an error
         page.goto(f"{site.url}{path}")
         assert_accessible(page)
+    # Swagger UI puts a copy button inside each operation's toggle: its markup, not ours, and
+    # the one serious violation allowed (its colours and the page's language are mended)
+    page.goto(f"{site.url}/docs")
+    page.locator(".swagger-ui .opblock").first.wait_for()
+    assert {v["id"] for v in axe_violations(page)} <= {"nested-interactive"}
 
 
 def _new_scan_file(tmp: Path) -> Path:
@@ -158,6 +169,7 @@ def test_the_curators_journey_from_upload_to_a_printed_motif(  # type: ignore[no
     results = page.locator(".yasr table")
     results.wait_for(timeout=30_000)
     assert term.replace(" ", "-") in results.inner_text()
+    assert_accessible(page)  # YASR's results markup too
 
     # fabrication: a motif ordered from the scan; its STL downloads and is a closed solid
     page.goto(f"{site.url}/view/scans/{scan_id}/fabricate")

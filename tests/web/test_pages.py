@@ -212,6 +212,7 @@ def test_a_revoked_key_in_the_cookie_is_signed_out(client, api_keys, auth: Auth)
 def test_every_page_loads_only_from_this_site(client, path: str) -> None:  # type: ignore[no-untyped-def]
     page = client.get(path, headers=BROWSER)
     assert page.status_code == 200, page.text
+    assert '<html lang="en">' in page.text  # what a screen reader speaks it in
     loads = parsed(page.text).loads
     assert loads, "the page loads its own assets"
     for url in loads:

@@ -23,9 +23,10 @@
       tab.getYasqe().focus();
     });
   });
-  // YASGUI's own markup fails axe in four places; mended here, after it draws: its tab bar
-  // (a tablist holding a button) is hidden, as the examples load into the one tab; its
-  // endpoint box and CodeMirror's textarea get labels; the editor's scroll area takes focus.
+  // YASGUI's own markup fails axe in five places; mended here, whenever it draws: its tab
+  // bar (a tablist holding a button) is hidden, as the examples load into the one tab; its
+  // endpoint box, CodeMirror's textarea and the results table's page-size menu get labels;
+  // the editor's scroll area takes focus.
   function mend() {
     document.querySelectorAll("#yasgui .tabsList").forEach((bar) => {
       bar.style.display = "none";  // (its own CSS display overrides the hidden attribute)
@@ -35,9 +36,11 @@
     document.querySelectorAll("#yasgui input.autocomplete").forEach((box) => box.setAttribute("aria-label", "SPARQL endpoint"));
     document.querySelectorAll("#yasgui .CodeMirror textarea").forEach((area) => area.setAttribute("aria-label", "SPARQL query"));
     document.querySelectorAll("#yasgui .CodeMirror-scroll").forEach((scroll) => scroll.setAttribute("tabindex", "0"));
+    document.querySelectorAll("#yasgui select.tableSizer:not([aria-label])").forEach((menu) => menu.setAttribute("aria-label", "Results per page"));
   }
   mend();
-  yasgui.on("tabChange", mend);
-  yasgui.on("queryResponse", () => setTimeout(mend, 0));
+  // the results are drawn after the response, some of them later still (the table's pager):
+  // mend after every change of the markup (children only, so mending does not call itself)
+  new MutationObserver(mend).observe(document.getElementById("yasgui"), { childList: true, subtree: true });
   window.heritageYasgui = yasgui;  // for the browser tests
 })();
