@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Query, Request
-from fastapi.responses import HTMLResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 
 from ontology.records import ObjectRecord
 from ontology.vocabulary import label_of, matches_of
@@ -200,9 +200,8 @@ def download_record(
     obj = objects.get(object_id)
     disposition = {"Content-Disposition": f'attachment; filename="{obj.accession_id}.{extension}"'}
     if media_type == JSON:
-        body = ObjectOut.of(obj, objects.shown(obj), base=settings.base_iri)
-        return Response(body.model_dump_json(exclude_none=True), media_type=JSON,
-                        headers=disposition)  # fmt: skip
+        body = ObjectOut.of(obj, objects.shown(obj), base=settings.base_iri).as_json()
+        return JSONResponse(body, headers=disposition)  # the API's JSON, as a file
     response = rdf_response(objects.graph(obj), media_type, request=request)
     response.headers.update(disposition)
     return response
